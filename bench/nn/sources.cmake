@@ -1,0 +1,1 @@
+# Benchmarks of nn: list(APPEND MISO_BENCH_SOURCES ...).

@@ -1,0 +1,1 @@
+# Benchmarks of solvers: list(APPEND MISO_BENCH_SOURCES ...).

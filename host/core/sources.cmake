@@ -1,0 +1,2 @@
+# Sources of host/core (listed explicitly).
+list(APPEND MISO_HOST_SOURCES ${CMAKE_CURRENT_LIST_DIR}/options.cpp)

@@ -1,0 +1,1 @@
+# Sources of host/eval (listed explicitly).

@@ -1,0 +1,1 @@
+# Sources of host/nn (listed explicitly).

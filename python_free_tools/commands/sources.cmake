@@ -1,0 +1,1 @@
+# Subcommand sources: list(APPEND MISO_TOOL_SOURCES ${CMAKE_CURRENT_LIST_DIR}/<cmd>.cpp)

@@ -1,0 +1,1 @@
+# Tests of host/core: miso_add_test(<name> <sources>).

@@ -1,0 +1,1 @@
+# Tests of host/eval: miso_add_test(<name> <sources>).

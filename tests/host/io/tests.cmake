@@ -1,0 +1,1 @@
+# Tests of host/io: miso_add_test(<name> <sources>).

@@ -1,0 +1,1 @@
+# Tests of host/nn: miso_add_test(<name> <sources>).

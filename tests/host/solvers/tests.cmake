@@ -1,0 +1,1 @@
+# Tests of host/solvers: miso_add_test(<name> <sources>).

@@ -1,0 +1,1 @@
+# Tests of host/tasks: miso_add_test(<name> <sources>).

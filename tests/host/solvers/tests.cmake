@@ -1,1 +1,4 @@
-# Tests of host/solvers: miso_add_test(<name> <sources>).
+# Tests of host/solvers: one file per optimizer, each adding its own executable.
+foreach(solver boxddp ilqr mppi)
+  include(${CMAKE_CURRENT_LIST_DIR}/${solver}.cmake OPTIONAL)
+endforeach()

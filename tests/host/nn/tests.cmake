@@ -1,1 +1,4 @@
 # Tests of host/nn: miso_add_test(<name> <sources>).
+miso_add_test(nn_layers_test ${CMAKE_CURRENT_LIST_DIR}/layers_test.cpp)
+miso_add_test(nn_transformer_test ${CMAKE_CURRENT_LIST_DIR}/transformer_test.cpp)
+miso_add_test(nn_model_file_test ${CMAKE_CURRENT_LIST_DIR}/model_file_test.cpp)

@@ -1,0 +1,269 @@
+// The Transformer's forward and backward on whole (B*T, C) blocks; see transformer.hpp.
+#include "host/nn/transformer.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "kernels/common/philox.hpp"
+#include "miso/error.hpp"
+#include "miso/tasks.hpp"
+
+namespace miso::nn {
+
+TransformerConfig default_config(const std::string& task, int K) {
+  TransformerConfig c;
+  const TaskShape s = task_shape(task);
+  c.src_dim = s.nx + s.nu;
+  c.src_len = s.horizon;
+  c.out_dim = s.nu;
+  c.K = K;
+  if (task == "toy") {  // §10: 1 layer, 1 head, width 1, no dropout, tanh outputs
+    c.n_layer = 1;
+    c.n_head = 1;
+    c.n_embd = 1;
+    c.dropout = 0;
+    c.src_dim = 1;
+    c.output_tanh = true;
+  }
+  return c;
+}
+
+void check_config(const TransformerConfig& c) {
+  MISO_CHECK(c.n_layer >= 0 && c.n_head > 0 && c.n_embd > 0 && c.src_dim > 0 && c.src_len > 0 && c.out_dim > 0 && c.K > 0,
+             "transformer config: sizes must be positive (n_layer ", c.n_layer, ", n_head ", c.n_head, ", n_embd ", c.n_embd,
+             ", src_dim ", c.src_dim, ", src_len ", c.src_len, ", out_dim ", c.out_dim, ", K ", c.K, ")");
+  MISO_CHECK(c.n_embd % c.n_head == 0, "transformer config: n_embd ", c.n_embd, " is not divisible by n_head ", c.n_head);
+  MISO_CHECK(c.dropout >= 0 && c.dropout < 1, "transformer config: dropout ", c.dropout, " not in [0, 1)");
+}
+
+std::vector<ParamSpec> param_layout(const TransformerConfig& c) {
+  std::vector<ParamSpec> v;
+  int64_t off = 0;
+  auto add = [&](std::string name, std::vector<int64_t> shape, bool trainable = true) {
+    int64_t n = 1;
+    for (auto d : shape) n *= d;
+    v.push_back({std::move(name), std::move(shape), off, n, trainable});
+    off += n;
+  };
+  const int64_t C = c.n_embd;
+  add("transformer.src_enc.weight", {C, c.src_dim});
+  add("transformer.src_enc.bias", {C});
+  add("transformer.time_emb.emb.weight", {c.src_len, C});
+  for (int l = 0; l < c.n_layer; ++l) {
+    const std::string p = "transformer.h." + std::to_string(l) + ".";
+    add(p + "ln_1.weight", {C});
+    add(p + "attn.c_attn.weight", {3 * C, C});
+    add(p + "attn.c_proj.weight", {C, C});
+    add(p + "ln_2.weight", {C});
+    add(p + "mlp.c_fc.weight", {4 * C, C});
+    add(p + "mlp.c_proj.weight", {C, 4 * C});
+  }
+  add("transformer.ln_f.weight", {C}, false);
+  add("dec.weight", {static_cast<int64_t>(c.K) * c.out_dim, C});
+  add("dec.bias", {static_cast<int64_t>(c.K) * c.out_dim});
+  return v;
+}
+
+int64_t param_count(const TransformerConfig& c) {
+  const auto v = param_layout(c);
+  return v.back().offset + v.back().size;
+}
+
+template <class P>
+TransformerTensors<P> carve_tensors(const TransformerConfig& c, P base) {
+  const auto specs = param_layout(c);
+  size_t i = 0;
+  auto next = [&]() { return base + specs[i++].offset; };
+  TransformerTensors<P> t;
+  t.enc_w = next();
+  t.enc_b = next();
+  t.pos = next();
+  t.layers.resize(c.n_layer);
+  for (auto& L : t.layers) {
+    L.ln1_w = next();
+    L.qkv_w = next();
+    L.proj_w = next();
+    L.ln2_w = next();
+    L.fc_w = next();
+    L.mlp_w = next();
+  }
+  t.lnf_w = next();
+  t.dec_w = next();
+  t.dec_b = next();
+  return t;
+}
+
+template <class S>
+void init_params(const TransformerConfig& c, S* params, uint64_t seed) {
+  check_config(c);
+  const auto specs = param_layout(c);
+  for (size_t i = 0; i < specs.size(); ++i) {
+    const ParamSpec& p = specs[i];
+    S* w = params + p.offset;
+    const bool is_bias = p.name.size() > 5 && p.name.compare(p.name.size() - 5, 5, ".bias") == 0;
+    const bool is_ln = p.name.find("ln_") != std::string::npos;
+    const bool is_pos = p.name.find("time_emb") != std::string::npos;
+    double std_dev = 0;
+    if (is_pos) std_dev = 0.02;
+    else if (!is_bias && !is_ln) std_dev = std::sqrt(2.0 / static_cast<double>(p.shape[0] + p.shape[1]));  // Xavier normal
+    for (int64_t j = 0; j < p.size; ++j) {
+      if (is_ln) w[j] = S(1);
+      else if (is_bias) w[j] = S(0);
+      else w[j] = S(std_dev * philox_normal(seed, 0x1A17u, static_cast<uint32_t>(i), 0, static_cast<uint32_t>(j)));
+    }
+  }
+}
+
+namespace {
+template <class S>
+void ensure(std::vector<S>& v, size_t n) {
+  if (v.size() != n) v.assign(n, S(0));
+}
+enum Site : uint32_t { kAttProb = 0, kAttResid = 1, kMlpResid = 2 };
+}  // namespace
+
+template <class S>
+void transformer_forward(const TransformerConfig& c, const S* params, const S* src, int B, S* out, TransformerContext<S>& ctx,
+                         const DropoutRng* dropout) {
+  check_config(c);
+  MISO_CHECK(B >= 0, "transformer_forward: negative batch");
+  const auto W = carve_tensors<const S*>(c, params);
+  const int T = c.src_len, C = c.n_embd, NH = c.n_head, N = B * T, OUT = c.K * c.out_dim;
+  const size_t NC = static_cast<size_t>(N) * C;
+  const bool train = dropout != nullptr && c.dropout > 0;
+  ctx.B = B;
+  ctx.training = train;
+  ctx.src.assign(src, src + static_cast<size_t>(N) * c.src_dim);
+  ensure(ctx.x0, NC);
+  ctx.layers.resize(c.n_layer);
+
+  // Embedding with bias, plus learned positions scaled by n_embd^-1/2.
+  linear_forward(ctx.x0.data(), src, W.enc_w, W.enc_b, N, c.src_dim, C);
+  const S pos_scale = S(1) / std::sqrt(S(C));
+  for (int b = 0; b < B; ++b)
+    for (int t = 0; t < T; ++t)
+      for (int ch = 0; ch < C; ++ch) ctx.x0[(static_cast<size_t>(b) * T + t) * C + ch] += pos_scale * W.pos[t * C + ch];
+
+  const S* x = ctx.x0.data();
+  for (int l = 0; l < c.n_layer; ++l) {
+    auto& A = ctx.layers[l];
+    const auto& L = W.layers[l];
+    ensure(A.ln1, NC); ensure(A.ln1_mean, N); ensure(A.ln1_rstd, N); ensure(A.qkv, 3 * NC);
+    ensure(A.att, static_cast<size_t>(B) * NH * T * T); ensure(A.atty, NC); ensure(A.res1, NC);
+    ensure(A.ln2, NC); ensure(A.ln2_mean, N); ensure(A.ln2_rstd, N); ensure(A.fch, 4 * NC); ensure(A.fch_gelu, 4 * NC);
+    ensure(A.res2, NC);
+    if (train) {
+      const uint32_t site = 3u * static_cast<uint32_t>(l);
+      ensure(A.att_mask, A.att.size()); ensure(A.proj_mask, NC); ensure(A.mlp_mask, NC);
+      dropout_mask(A.att_mask.data(), static_cast<int64_t>(A.att_mask.size()), c.dropout, dropout->seed, dropout->step, site + kAttProb);
+      dropout_mask(A.proj_mask.data(), static_cast<int64_t>(NC), c.dropout, dropout->seed, dropout->step, site + kAttResid);
+      dropout_mask(A.mlp_mask.data(), static_cast<int64_t>(NC), c.dropout, dropout->seed, dropout->step, site + kMlpResid);
+    } else {
+      A.att_mask.clear(); A.proj_mask.clear(); A.mlp_mask.clear();
+    }
+    // h = h + drop(proj(attn(LN1(h))))
+    layernorm_forward(A.ln1.data(), A.ln1_mean.data(), A.ln1_rstd.data(), x, L.ln1_w, N, C);
+    linear_forward(A.qkv.data(), A.ln1.data(), L.qkv_w, static_cast<const S*>(nullptr), N, C, 3 * C);
+    attention_forward(A.atty.data(), A.att.data(), A.qkv.data(), train ? A.att_mask.data() : static_cast<const S*>(nullptr), B, T, C, NH);
+    linear_forward(A.res1.data(), A.atty.data(), L.proj_w, static_cast<const S*>(nullptr), N, C, C);
+    if (train) dropout_forward(A.res1.data(), A.res1.data(), A.proj_mask.data(), static_cast<int64_t>(NC));
+    for (size_t i = 0; i < NC; ++i) A.res1[i] += x[i];
+    // h = h + drop(mlp(LN2(h)))
+    layernorm_forward(A.ln2.data(), A.ln2_mean.data(), A.ln2_rstd.data(), A.res1.data(), L.ln2_w, N, C);
+    linear_forward(A.fch.data(), A.ln2.data(), L.fc_w, static_cast<const S*>(nullptr), N, C, 4 * C);
+    gelu_forward(A.fch_gelu.data(), A.fch.data(), static_cast<int64_t>(4 * NC));
+    linear_forward(A.res2.data(), A.fch_gelu.data(), L.mlp_w, static_cast<const S*>(nullptr), N, 4 * C, C);
+    if (train) dropout_forward(A.res2.data(), A.res2.data(), A.mlp_mask.data(), static_cast<int64_t>(NC));
+    for (size_t i = 0; i < NC; ++i) A.res2[i] += A.res1[i];
+    x = A.res2.data();
+  }
+  // No final LayerNorm (ln_f is unused in the reference); decoder with bias.
+  ensure(ctx.out, static_cast<size_t>(N) * OUT);
+  linear_forward(ctx.out.data(), x, W.dec_w, W.dec_b, N, C, OUT);
+  if (c.output_tanh)
+    for (auto& v : ctx.out) v = std::tanh(v);
+  std::copy(ctx.out.begin(), ctx.out.end(), out);
+}
+
+template <class S>
+void transformer_backward(const TransformerConfig& c, const S* params, TransformerContext<S>& ctx, const S* dout, S* grads,
+                          GradientMode mode, S* dsrc) {
+  const auto W = carve_tensors<const S*>(c, params);
+  const auto G = carve_tensors<S*>(c, grads);
+  const int B = ctx.B, T = c.src_len, C = c.n_embd, NH = c.n_head, N = B * T, OUT = c.K * c.out_dim;
+  const size_t NC = static_cast<size_t>(N) * C;
+  MISO_CHECK(ctx.layers.size() == static_cast<size_t>(c.n_layer) && ctx.out.size() == static_cast<size_t>(N) * OUT,
+             "transformer_backward: context does not hold a forward pass of this configuration");
+  const bool train = ctx.training;
+  // Scratch: dx (NC) | dout_pre (N*OUT) | dA (NC) | dB (4NC) | dC (4NC) | dqkv (3NC)
+  ensure(ctx.scratch, NC + static_cast<size_t>(N) * OUT + NC + 8 * NC + 3 * NC);
+  S* dx = ctx.scratch.data();
+  S* dpre = dx + NC;
+  S* dA = dpre + static_cast<size_t>(N) * OUT;
+  S* dB = dA + NC;
+  S* dC = dB + 4 * NC;
+  S* dqkv = dC + 4 * NC;
+  std::fill(dx, dx + NC, S(0));
+
+  for (size_t i = 0; i < static_cast<size_t>(N) * OUT; ++i)
+    dpre[i] = c.output_tanh ? dout[i] * (S(1) - ctx.out[i] * ctx.out[i]) : dout[i];
+  const S* x_last = c.n_layer > 0 ? ctx.layers.back().res2.data() : ctx.x0.data();
+  linear_backward(dx, G.dec_w, G.dec_b, dpre, x_last, W.dec_w, N, C, OUT, mode);
+
+  for (int l = c.n_layer - 1; l >= 0; --l) {
+    auto& A = ctx.layers[l];
+    const auto& L = W.layers[l];
+    const auto& GL = G.layers[l];
+    const S* x_in = l > 0 ? ctx.layers[l - 1].res2.data() : ctx.x0.data();
+    // res2 = res1 + drop(mlp): the residual passes dx through; the branch gets dx * mask.
+    if (train) for (size_t i = 0; i < NC; ++i) dA[i] = dx[i] * A.mlp_mask[i];
+    else std::copy(dx, dx + NC, dA);
+    std::fill(dB, dB + 4 * NC, S(0));
+    linear_backward(dB, GL.mlp_w, static_cast<S*>(nullptr), dA, A.fch_gelu.data(), L.mlp_w, N, 4 * C, C, mode);
+    std::fill(dC, dC + 4 * NC, S(0));
+    gelu_backward(dC, A.fch.data(), dB, static_cast<int64_t>(4 * NC));
+    std::fill(dA, dA + NC, S(0));
+    linear_backward(dA, GL.fc_w, static_cast<S*>(nullptr), dC, A.ln2.data(), L.fc_w, N, C, 4 * C, mode);
+    layernorm_backward(dx, GL.ln2_w, dA, A.res1.data(), L.ln2_w, A.ln2_mean.data(), A.ln2_rstd.data(), N, C, mode);
+    // res1 = x_in + drop(proj(attn))
+    if (train) for (size_t i = 0; i < NC; ++i) dA[i] = dx[i] * A.proj_mask[i];
+    else std::copy(dx, dx + NC, dA);
+    std::fill(dB, dB + NC, S(0));
+    linear_backward(dB, GL.proj_w, static_cast<S*>(nullptr), dA, A.atty.data(), L.proj_w, N, C, C, mode);
+    std::fill(dqkv, dqkv + 3 * NC, S(0));
+    attention_backward(dqkv, dB, A.qkv.data(), A.att.data(), train ? A.att_mask.data() : static_cast<const S*>(nullptr), B, T, C, NH);
+    std::fill(dA, dA + NC, S(0));
+    linear_backward(dA, GL.qkv_w, static_cast<S*>(nullptr), dqkv, A.ln1.data(), L.qkv_w, N, C, 3 * C, mode);
+    layernorm_backward(dx, GL.ln1_w, dA, x_in, L.ln1_w, A.ln1_mean.data(), A.ln1_rstd.data(), N, C, mode);
+  }
+  // Positions and embedding.
+  if (mode != GradientMode::Ignore) {
+    const S pos_scale = S(1) / std::sqrt(S(C));
+    std::vector<S> gp(static_cast<size_t>(T) * C, S(0));
+    for (int b = 0; b < B; ++b)
+      for (size_t i = 0; i < static_cast<size_t>(T) * C; ++i) gp[i] += dx[static_cast<size_t>(b) * T * C + i];
+    for (size_t i = 0; i < gp.size(); ++i) {
+      if (mode == GradientMode::Overwrite) G.pos[i] = pos_scale * gp[i];
+      else G.pos[i] += pos_scale * gp[i];
+    }
+    if (mode == GradientMode::Overwrite) std::fill(G.lnf_w, G.lnf_w + C, S(0));
+  }
+  linear_backward(dsrc, G.enc_w, G.enc_b, dx, ctx.src.data(), W.enc_w, N, c.src_dim, C, mode);
+}
+
+template TransformerTensors<float*> carve_tensors<float*>(const TransformerConfig&, float*);
+template TransformerTensors<const float*> carve_tensors<const float*>(const TransformerConfig&, const float*);
+template TransformerTensors<double*> carve_tensors<double*>(const TransformerConfig&, double*);
+template TransformerTensors<const double*> carve_tensors<const double*>(const TransformerConfig&, const double*);
+template void init_params<float>(const TransformerConfig&, float*, uint64_t);
+template void init_params<double>(const TransformerConfig&, double*, uint64_t);
+template void transformer_forward<float>(const TransformerConfig&, const float*, const float*, int, float*, TransformerContext<float>&,
+                                         const DropoutRng*);
+template void transformer_forward<double>(const TransformerConfig&, const double*, const double*, int, double*,
+                                          TransformerContext<double>&, const DropoutRng*);
+template void transformer_backward<float>(const TransformerConfig&, const float*, TransformerContext<float>&, const float*, float*,
+                                          GradientMode, float*);
+template void transformer_backward<double>(const TransformerConfig&, const double*, TransformerContext<double>&, const double*,
+                                           double*, GradientMode, double*);
+
+}  // namespace miso::nn

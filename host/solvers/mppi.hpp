@@ -1,0 +1,148 @@
+// MPPI for one candidate on the CPU: pytorch_mppi's update as the paper vendors it (spec/reference.md
+// §7.2), header-only over the task concept (kernels/tasks/task_concept.hpp). This is the reference
+// the CUDA MPPI is tested against: both must draw the noise with mppi_standard_normal below (the
+// same Philox index mapping) and sum the sample costs and weights in double.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "host/solvers/common.hpp"
+#include "kernels/common/math.hpp"
+#include "kernels/common/philox.hpp"
+#include "miso/error.hpp"
+#include "miso/options.hpp"
+
+namespace miso::host {
+
+//! Noise std used when MppiOptions::noise_sigma is empty: the reference's Σ = 1e-3·I.
+inline constexpr double kMppiDefaultSigma = 0.031622776601683791;  // sqrt(1e-3)
+
+//! The standard normal behind ε of candidate (problem_id, candidate) at MPPI update `update`,
+//! sample k, time t, control dimension j. The mapping, which a GPU MPPI must reproduce:
+//!   philox_normal(seed = opt.seed, a = problem_id, b = candidate, c = update, n = (k·H + t)·NU + j),
+//! i.e. Philox4x32-10 with key (seed low word, seed high word) and counter (n >> 1, problem_id,
+//! candidate, update); even n take the first Box-Muller output, odd n the second. A draw depends on
+//! these indices only, never on the batch layout, the thread or the sample count (the first K
+//! samples of a run with more samples are the K samples of a run with K).
+template <class Task>
+inline double mppi_standard_normal(std::uint64_t seed, std::uint32_t problem_id, std::uint32_t candidate,
+                                   std::uint32_t update, int k, int t, int j) {
+  const std::uint32_t n = (static_cast<std::uint32_t>(k) * Task::H + static_cast<std::uint32_t>(t)) * Task::NU +
+                          static_cast<std::uint32_t>(j);
+  return philox_normal(seed, problem_id, candidate, update, n);
+}
+
+//! Per-control noise std σ_j (opt.noise_sigma, or kMppiDefaultSigma for every control when empty).
+template <class Task>
+inline void mppi_noise_sigma(const miso::MppiOptions& opt, double* sigma /*(NU)*/) {
+  for (int j = 0; j < Task::NU; ++j) sigma[j] = opt.noise_sigma.empty() ? kMppiDefaultSigma : opt.noise_sigma[j];
+}
+
+//! One candidate. u: (H,NU) nominal sequence in, updated sequence out; x: ((H+1),NX) out = the
+//! rollout of the returned u from x0; *cost: its J (Σ stage + terminal, as host::rollout). Returns
+//! the number of updates run (opt.updates, or fewer when ctx.deadline passes; always >= 1).
+//!
+//! Each update, for samples k = 0..K-1 (K = opt.samples):
+//!   ε_{k,t,j} = S(σ_j · z), z = mppi_standard_normal(...)     (rounded to S once)
+//!   v_k = clamp(U + ε_k, control_bounds),  ε̃_k = v_k − U     (post-clamp noise, as pytorch_mppi)
+//!   S_k = R(v_k) + λ Σ_t Σ_j U_{t,j} ε̃_{k,t,j} / σ_j²         (λ U_tᵀ Σ⁻¹ ε̃_t; a σ_j = 0 term is 0)
+//!   β = min_k S_k,  w_k = exp(−(1/λ)(S_k − β)) / Σ_i exp(−(1/λ)(S_i − β)),  U ← U + Σ_k w_k ε̃_k.
+//! Updates repeat from the new U with no shift (the reference's command(shift_nominal_trajectory=False)).
+//!
+//! Rollout cost R: the reference (reacher) sums c(s_t) over the states after each control,
+//! t = 1..H, i.e. J without the stage-0 term, which no sample can change. For a general task
+//!   R(v) = J(v) − ℓ_0(x_0, 0) = [ℓ_0(x_0, v_0) − ℓ_0(x_0, 0)] + Σ_{t=1}^{H−1} ℓ_t(x_t, v_t) + φ(x_H),
+//! evaluated on the applied controls like J. ℓ_0(x_0, 0) does not depend on the sample, so the
+//! weights are softmax(−J/λ) in exact arithmetic; for state-only costs (reacher, toy) the bracket is
+//! exactly 0.0 and R is bit for bit the reference's Σ_{t=1}^{H} c(s_t); for separable costs
+//! ℓ_t = q(x_t) + r(u_t) with φ = q (cart-pole, driving) R = Σ_{t=1}^{H} q(x_t) + Σ_{t<H} r(v_t),
+//! the sum pytorch_mppi forms from running_cost(s_{t+1}, u_t) = q + r. R and S_k are summed in
+//! double for any S; a sample whose S_k is not finite gets weight 0,
+//! and an update where no sample is finite leaves U unchanged (the reference would return NaN).
+template <class Task, class S>
+int mppi_solve(const typename Task::Params& p, const miso::MppiOptions& opt, const CandidateContext& ctx,
+               const S* x0 /*(NX)*/, const S* ref /*((H+1),NX)*/, S* u /*(H,NU)*/, S* x /*((H+1),NX)*/, S* cost) {
+  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
+  const int K = opt.samples;
+  MISO_CHECK(opt.updates >= 1, "mppi updates must be >= 1 (got ", opt.updates, ")");
+  MISO_CHECK(K >= 1, "mppi samples must be >= 1 (got ", K, ")");
+  // n = (k·H + t)·NU + j must fit the 32-bit Philox counter word.
+  MISO_CHECK(static_cast<std::uint64_t>(K) * H * NU <= 0xFFFFFFFFull, "mppi samples too large for the noise counter (", K, ")");
+  MISO_CHECK(km::isfinite(opt.lambda) && opt.lambda > 0, "mppi lambda must be a positive finite number (got ", opt.lambda, ")");
+  MISO_CHECK(opt.noise_sigma.empty() || static_cast<int>(opt.noise_sigma.size()) == NU,
+             "mppi noise_sigma needs one value per control dimension (", NU, "), got ", opt.noise_sigma.size());
+
+  double sigma[NU], inv_var[NU];
+  mppi_noise_sigma<Task>(opt, sigma);
+  for (int j = 0; j < NU; ++j) inv_var[j] = sigma[j] > 0 ? 1.0 / (sigma[j] * sigma[j]) : 0.0;
+  S lb[NU], ub[NU];
+  Task::template control_bounds<S>(p, lb, ub);
+
+  // ℓ_0(x_0, 0): the constant removed from every sample's J (see above).
+  S zero_u[NU];
+  for (int j = 0; j < NU; ++j) zero_u[j] = S(0);
+  const double stage0_zero = static_cast<double>(Task::template stage_cost<S>(p, 0, x0, zero_u, ref));
+
+  std::vector<S> noise(static_cast<size_t>(K) * H * NU);  // ε̃ (K,H,NU), post-clamp
+  std::vector<double> total(K), weight(K);                 // S_k and w_k
+
+  int done = 0;
+  for (int it = 0; it < opt.updates; ++it) {
+    for (int k = 0; k < K; ++k) {
+      S* e = noise.data() + static_cast<size_t>(k) * H * NU;
+      S v[H * NU];
+      for (int t = 0; t < H; ++t)
+        for (int j = 0; j < NU; ++j) {
+          const double z = mppi_standard_normal<Task>(opt.seed, ctx.problem_id, ctx.candidate,
+                                                      static_cast<std::uint32_t>(it), k, t, j);
+          const int i = t * NU + j;
+          // torch order: max(min(U + ε, u_max), u_min).
+          v[i] = km::max_s(km::min_s(S(u[i] + S(sigma[j] * z)), ub[j]), lb[j]);
+          e[i] = v[i] - u[i];
+        }
+      S xs[(H + 1) * NX];
+      for (int i = 0; i < NX; ++i) xs[i] = x0[i];
+      double roll = 0;
+      for (int t = 0; t < H; ++t) {
+        S ua[NU];
+        Task::template step<S>(p, xs + t * NX, v + t * NU, xs + (t + 1) * NX, ua);
+        const double c = static_cast<double>(Task::template stage_cost<S>(p, t, xs + t * NX, ua, ref + t * NX));
+        roll += t == 0 ? c - stage0_zero : c;
+      }
+      roll += static_cast<double>(Task::template terminal_cost<S>(p, xs + H * NX, ref + H * NX));
+      double action = 0;  // Σ_t U_tᵀ (λ Σ⁻¹ ε̃_t), the reference's U * (λ noise @ Σ⁻¹) summed
+      for (int i = 0; i < H * NU; ++i)
+        action += static_cast<double>(u[i]) * (opt.lambda * static_cast<double>(e[i]) * inv_var[i % NU]);
+      total[k] = roll + action;
+    }
+
+    bool any_finite = false;
+    double beta = 0;
+    for (int k = 0; k < K; ++k)
+      if (km::isfinite(total[k]) && (!any_finite || total[k] < beta)) { beta = total[k]; any_finite = true; }
+    if (any_finite) {
+      const double factor = 1.0 / opt.lambda;
+      double eta = 0;
+      for (int k = 0; k < K; ++k) {
+        weight[k] = km::isfinite(total[k]) ? km::exp(-factor * (total[k] - beta)) : 0.0;
+        eta += weight[k];
+      }
+      const double inv_eta = 1.0 / eta;  // eta >= 1: the best sample contributes exp(0)
+      for (int k = 0; k < K; ++k) weight[k] *= inv_eta;
+      for (int i = 0; i < H * NU; ++i) {
+        double du = 0;
+        for (int k = 0; k < K; ++k) du += weight[k] * static_cast<double>(noise[static_cast<size_t>(k) * H * NU + i]);
+        u[i] = S(static_cast<double>(u[i]) + du);
+      }
+    }
+    ++done;
+    if (ctx.deadline.passed()) break;
+  }
+
+  S u_applied[H * NU];
+  *cost = rollout<Task, S>(p, x0, ref, u, u_applied, x);
+  return done;
+}
+
+}  // namespace miso::host

@@ -1,5 +1,5 @@
 # The `miso` command-line tool: one file per subcommand under commands/.
-set(MISO_TOOL_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/miso_main.cpp)
+set(MISO_TOOL_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/miso_main.cpp ${CMAKE_CURRENT_SOURCE_DIR}/solver_cli.cpp)
 include(${CMAKE_CURRENT_SOURCE_DIR}/commands/sources.cmake)
 add_executable(miso ${MISO_TOOL_SOURCES})
 target_include_directories(miso PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

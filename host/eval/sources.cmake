@@ -1,1 +1,2 @@
 # Sources of host/eval (listed explicitly).
+list(APPEND MISO_HOST_SOURCES ${CMAKE_CURRENT_LIST_DIR}/environment.cpp ${CMAKE_CURRENT_LIST_DIR}/sequential.cpp)

@@ -1,1 +1,2 @@
 # Tests of host/eval: miso_add_test(<name> <sources>).
+miso_add_test(sequential_test ${CMAKE_CURRENT_LIST_DIR}/sequential_test.cpp)

@@ -1,0 +1,92 @@
+// miso::solve and friends (miso/solve.hpp): validation, then the per-task CPU driver in
+// host/core/solve_task.hpp. Instantiated for float (default) and double (tests).
+#include "miso/solve.hpp"
+
+#include <cmath>
+
+#include "host/core/solve_task.hpp"
+#include "miso/error.hpp"
+#include "miso/tasks.hpp"
+
+namespace miso {
+
+Backend parse_backend(const std::string& name) {
+  if (name == "cpu") return Backend::Cpu;
+  if (name == "cuda") return Backend::Cuda;
+  throw Error("unknown backend '" + name + "' (expected cpu or cuda)");
+}
+
+template <class S>
+void validate(const ProblemBatch<S>& pb) {
+  const TaskShape sh = task_shape(pb.task);
+  MISO_CHECK(pb.B >= 1, "problem batch: B must be >= 1 (got ", pb.B, ")");
+  MISO_CHECK(pb.x0.size() == static_cast<size_t>(pb.B) * sh.nx, "problem batch: x0 has ", pb.x0.size(),
+             " values, expected B*NX = ", pb.B, "*", sh.nx);
+  MISO_CHECK(pb.reference.size() == static_cast<size_t>(pb.B) * (sh.horizon + 1) * sh.nx, "problem batch: reference has ",
+             pb.reference.size(), " values, expected B*(H+1)*NX = ", pb.B, "*", sh.horizon + 1, "*", sh.nx);
+  MISO_CHECK(pb.ids.empty() || pb.ids.size() == static_cast<size_t>(pb.B), "problem batch: ids has ", pb.ids.size(),
+             " entries, expected B = ", pb.B, " (or none)");
+  for (size_t i = 0; i < pb.x0.size(); ++i)
+    MISO_CHECK(std::isfinite(double(pb.x0[i])), "problem ", i / sh.nx, ": state[", i % sh.nx, "] is not finite (", pb.x0[i], ")");
+  const size_t per = static_cast<size_t>(sh.horizon + 1) * sh.nx;
+  for (size_t i = 0; i < pb.reference.size(); ++i)
+    MISO_CHECK(std::isfinite(double(pb.reference[i])), "problem ", i / per, ": reference[", (i % per) / sh.nx, "][",
+               i % sh.nx, "] is not finite (", pb.reference[i], ")");
+}
+
+template <class S>
+static void validate_candidates(const ProblemBatch<S>& pb, const S* candidates, int K) {
+  const TaskShape sh = task_shape(pb.task);
+  MISO_CHECK(K >= 1, "K must be >= 1 (got ", K, ")");
+  MISO_CHECK(candidates != nullptr, "candidates pointer is null");
+  const size_t per = static_cast<size_t>(sh.horizon) * sh.nu, n = static_cast<size_t>(pb.B) * K * per;
+  for (size_t i = 0; i < n; ++i)
+    MISO_CHECK(std::isfinite(double(candidates[i])), "problem ", i / (K * per), ", candidate ", (i / per) % K, ": control[",
+               (i % per) / sh.nu, "][", i % sh.nu, "] is not finite (", candidates[i], ")");
+}
+
+template <class S>
+SolveResult<S> solve(const ProblemBatch<S>& pb, const S* candidates, int K, const SolverOptions& options, Mode mode,
+                     const Selection<S>& selection, Backend backend) {
+  validate(pb);
+  validate_candidates(pb, candidates, K);
+  validate(options, task_shape(pb.task).nu);
+  MISO_CHECK(selection.kind != Selection<S>::Kind::Custom || static_cast<bool>(selection.score),
+             "custom selection needs a score function");
+  MISO_CHECK(std::isfinite(selection.beta) && selection.beta >= 0, "selection beta must be finite and >= 0");
+  MISO_CHECK(backend == Backend::Cpu, "the CUDA backend is not available in this build of miso (use backend cpu)");
+  return with_task(pb.task, [&](auto t) {
+    using T = decltype(t);
+    return host::solve_task<T, S>(typename T::Params{}, pb, candidates, K, options, mode, selection);
+  });
+}
+
+template <class S>
+void evaluate_candidates(const ProblemBatch<S>& pb, const S* candidates, int K, S* states, S* costs) {
+  validate(pb);
+  validate_candidates(pb, candidates, K);
+  with_task(pb.task, [&](auto t) {
+    using T = decltype(t);
+    constexpr int NX = T::NX, NU = T::NU, H = T::H;
+    const typename T::Params p{};
+    const long long n = static_cast<long long>(pb.B) * K;
+#pragma omp parallel for schedule(static)
+    for (long long i = 0; i < n; ++i) {
+      const long long b = i / K;
+      S ua[H * NU];
+      costs[i] = host::rollout<T, S>(p, pb.x0.data() + b * NX, pb.reference.data() + b * (H + 1) * NX,
+                                     candidates + i * H * NU, ua, states + i * (H + 1) * NX);
+    }
+  });
+}
+
+#define MISO_INSTANTIATE_SOLVE(S)                                                                              \
+  template void validate<S>(const ProblemBatch<S>&);                                                          \
+  template SolveResult<S> solve<S>(const ProblemBatch<S>&, const S*, int, const SolverOptions&, Mode,         \
+                                   const Selection<S>&, Backend);                                             \
+  template void evaluate_candidates<S>(const ProblemBatch<S>&, const S*, int, S*, S*);
+MISO_INSTANTIATE_SOLVE(float)
+MISO_INSTANTIATE_SOLVE(double)
+#undef MISO_INSTANTIATE_SOLVE
+
+}  // namespace miso

@@ -1,0 +1,149 @@
+// The CPU batch driver behind miso::solve, templated on the task: initial rollouts, Λ, optimizer
+// runs over B*K with OpenMP, divergence fallback. Each candidate is independent of the others, so
+// a batch equals its problems solved one by one, bit for bit.
+#pragma once
+
+#include <cmath>
+#include <algorithm>
+#include <cstring>
+#include <limits>
+
+#include "host/solvers/boxddp.hpp"
+#include "host/solvers/common.hpp"
+#include "host/solvers/ilqr.hpp"
+#include "host/solvers/mppi.hpp"
+#include "miso/error.hpp"
+#include "miso/solve.hpp"
+
+namespace miso::host {
+
+//! Runs the configured optimizer on one candidate (u in/out, x out); returns iterations.
+template <class Task, class S>
+int run_optimizer(const typename Task::Params& p, const SolverOptions& o, const CandidateContext& ctx, const S* x0,
+                  const S* ref, S* u, S* x, S* cost) {
+  switch (o.optimizer) {
+    case Optimizer::BoxDdp: return boxddp_solve<Task, S>(p, o.boxddp, ctx, x0, ref, u, x, cost);
+    case Optimizer::Mppi: return mppi_solve<Task, S>(p, o.mppi, ctx, x0, ref, u, x, cost);
+    case Optimizer::Ilqr: return ilqr_solve<Task, S>(p, o.ilqr, ctx, x0, ref, u, x, cost);
+  }
+  throw Error("unknown optimizer");
+}
+
+//! Distance of the controls outside the task's control box, summed.
+template <class Task, class S>
+double control_violation(const typename Task::Params& p, const S* u /*(H,NU)*/) {
+  S lb[Task::NU], ub[Task::NU];
+  Task::template control_bounds<S>(p, lb, ub);
+  double v = 0;
+  for (int t = 0; t < Task::H; ++t)
+    for (int j = 0; j < Task::NU; ++j) {
+      const double uj = u[t * Task::NU + j];
+      v += std::max(0.0, uj - double(ub[j])) + std::max(0.0, double(lb[j]) - uj);
+    }
+  return v;
+}
+
+template <class Task, class S>
+double selection_score(const Selection<S>& sel, const CandidateView<S>& c) {
+  switch (sel.kind) {
+    case Selection<S>::Kind::MinCost: return c.cost;
+    case Selection<S>::Kind::CostPlusViolation: return c.cost + sel.beta * c.violation;
+    case Selection<S>::Kind::Custom: return sel.score(c);
+  }
+  return c.cost;
+}
+
+//! Λ over candidates [b*K, b*K+K) of r; ties go to the lowest index; returns -1 if none is finite.
+template <class Task, class S>
+int select_candidate(const typename Task::Params& p, const Selection<S>& sel, const SolveResult<S>& r, int b) {
+  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
+  int best = -1;
+  double best_score = std::numeric_limits<double>::infinity();
+  for (int k = 0; k < r.K; ++k) {
+    const size_t i = static_cast<size_t>(b) * r.K + k;
+    if (!std::isfinite(double(r.cost[i]))) continue;
+    CandidateView<S> c;
+    c.problem = b;
+    c.candidate = k;
+    c.controls = r.controls.data() + i * H * NU;
+    c.states = r.states.data() + i * (H + 1) * NX;
+    c.cost = r.cost[i];
+    c.violation = control_violation<Task, S>(p, c.controls);
+    const double s = selection_score<Task, S>(sel, c);
+    if (std::isfinite(s) && (best < 0 || s < best_score)) { best = k; best_score = s; }
+  }
+  return best;
+}
+
+//! pb is assumed validated against Task; candidates (B,K,H,NU) finite.
+template <class Task, class S>
+SolveResult<S> solve_task(const typename Task::Params& p, const ProblemBatch<S>& pb, const S* candidates, int K,
+                          const SolverOptions& o, Mode mode, const Selection<S>& sel) {
+  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
+  const int B = pb.B;
+  SolveResult<S> r;
+  r.B = B; r.K = K; r.H = H; r.nx = NX; r.nu = NU;
+  const size_t n = static_cast<size_t>(B) * K;
+  r.controls.resize(n * H * NU);
+  r.states.resize(n * (H + 1) * NX);
+  r.cost.resize(n);
+  r.initial_cost.resize(n);
+  r.iterations.assign(n, 0);
+  r.diverged.assign(n, 0);
+  r.selected.assign(B, -1);
+  const S inf = std::numeric_limits<S>::infinity();
+
+  // Initial rollouts: the candidates' own cost J, which single mode selects on and the fallback uses.
+#pragma omp parallel for schedule(static)
+  for (long long i = 0; i < static_cast<long long>(n); ++i) {
+    const int b = static_cast<int>(i / K);
+    S* u = r.controls.data() + i * H * NU;
+    S* x = r.states.data() + i * (H + 1) * NX;
+    const S J = rollout<Task, S>(p, pb.x0.data() + b * NX, pb.reference.data() + static_cast<size_t>(b) * (H + 1) * NX,
+                                 candidates + i * H * NU, u, x);
+    const bool ok = std::isfinite(double(J)) && all_finite(x, (H + 1) * NX);
+    r.initial_cost[i] = ok ? J : inf;
+    r.cost[i] = r.initial_cost[i];
+    if (!ok) {  // dropped before any optimizer ran: no NaN is handed out, the +inf cost marks it
+      std::fill(x, x + (H + 1) * NX, S(0));
+      r.diverged[i] = 1;
+    }
+  }
+
+  auto refine = [&](size_t i) {
+    const int b = static_cast<int>(i / K), k = static_cast<int>(i % K);
+    CandidateContext ctx;
+    ctx.problem_id = pb.ids.empty() ? static_cast<std::uint32_t>(b) : pb.ids[b];
+    ctx.candidate = static_cast<std::uint32_t>(k);
+    ctx.deadline = Deadline::after_ms(o.wall_ms);
+    S u[H * NU], x[(H + 1) * NX];
+    std::memcpy(u, candidates + i * H * NU, sizeof(u));
+    S J = S(0);
+    const int iters = run_optimizer<Task, S>(p, o, ctx, pb.x0.data() + b * NX,
+                                             pb.reference.data() + static_cast<size_t>(b) * (H + 1) * NX, u, x, &J);
+    r.iterations[i] = iters;
+    if (std::isfinite(double(J)) && all_finite(u, H * NU) && all_finite(x, (H + 1) * NX)) {
+      std::memcpy(r.controls.data() + i * H * NU, u, sizeof(u));
+      std::memcpy(r.states.data() + i * (H + 1) * NX, x, sizeof(x));
+      r.cost[i] = J;
+    } else {
+      r.diverged[i] = 1;  // keep the initial rollout already stored in r
+    }
+  };
+
+  if (mode == Mode::Multiple) {
+#pragma omp parallel for schedule(dynamic)
+    for (long long i = 0; i < static_cast<long long>(n); ++i) refine(static_cast<size_t>(i));
+    for (int b = 0; b < B; ++b) r.selected[b] = select_candidate<Task, S>(p, sel, r, b);
+  } else {
+    for (int b = 0; b < B; ++b) r.selected[b] = select_candidate<Task, S>(p, sel, r, b);
+#pragma omp parallel for schedule(dynamic)
+    for (int b = 0; b < B; ++b)
+      if (r.selected[b] >= 0) refine(static_cast<size_t>(b) * K + r.selected[b]);
+  }
+  for (int b = 0; b < B; ++b)
+    MISO_CHECK(r.selected[b] >= 0, "problem ", b, ": no candidate has a finite cost (every rollout diverged)");
+  return r;
+}
+
+}  // namespace miso::host

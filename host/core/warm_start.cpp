@@ -1,0 +1,61 @@
+// Warm starts (miso/warm_start.hpp): shift by one step and zero-pad; driving re-simulates from x0
+// with nuPlan's clipping (spec/reference.md §2.3).
+#include "miso/warm_start.hpp"
+
+#include <algorithm>
+
+#include "host/solvers/common.hpp"
+#include "miso/error.hpp"
+#include "miso/tasks.hpp"
+
+namespace miso {
+
+template <class S>
+void shift_warm_start(const std::string& task, const S* prev_u, const S* prev_x, const S* x0, S* ws_u, S* ws_x) {
+  with_task(task, [&](auto t) {
+    using T = decltype(t);
+    constexpr int NX = T::NX, NU = T::NU, H = T::H;
+    std::copy(prev_u + NU, prev_u + H * NU, ws_u);
+    std::fill(ws_u + (H - 1) * NU, ws_u + H * NU, S(0));
+    if constexpr (std::is_same_v<T, DrivingTask>) {
+      const typename T::Params p{};
+      std::vector<S> ref((H + 1) * NX, S(0));  // the cost is not needed, only the states
+      host::rollout<T, S>(p, x0, ref.data(), ws_u, ws_u, ws_x);
+    } else {
+      std::copy(prev_x + NX, prev_x + (H + 1) * NX, ws_x);
+      std::fill(ws_x + H * NX, ws_x + (H + 1) * NX, S(0));
+    }
+  });
+}
+
+template <class S>
+void zero_warm_start(const std::string& task, S* ws_u, S* ws_x) {
+  const TaskShape sh = task_shape(task);
+  std::fill(ws_u, ws_u + sh.horizon * sh.nu, S(0));
+  std::fill(ws_x, ws_x + (sh.horizon + 1) * sh.nx, S(0));
+}
+
+template <class S>
+std::vector<S> append_candidate(const std::vector<S>& cands, int B, int K, const std::vector<S>& extra, int H, int nu) {
+  const size_t per = static_cast<size_t>(H) * nu;
+  MISO_CHECK(cands.size() == static_cast<size_t>(B) * K * per, "append_candidate: candidates have ", cands.size(),
+             " values, expected B*K*H*NU = ", B * K * per);
+  MISO_CHECK(extra.size() == static_cast<size_t>(B) * per, "append_candidate: extra has ", extra.size(),
+             " values, expected B*H*NU = ", B * per);
+  std::vector<S> out(static_cast<size_t>(B) * (K + 1) * per);
+  for (int b = 0; b < B; ++b) {
+    std::copy(cands.begin() + b * K * per, cands.begin() + (b + 1) * K * per, out.begin() + b * (K + 1) * per);
+    std::copy(extra.begin() + b * per, extra.begin() + (b + 1) * per, out.begin() + (b * (K + 1) + K) * per);
+  }
+  return out;
+}
+
+#define MISO_INSTANTIATE_WS(S)                                                                         \
+  template void shift_warm_start<S>(const std::string&, const S*, const S*, const S*, S*, S*);        \
+  template void zero_warm_start<S>(const std::string&, S*, S*);                                       \
+  template std::vector<S> append_candidate<S>(const std::vector<S>&, int, int, const std::vector<S>&, int, int);
+MISO_INSTANTIATE_WS(float)
+MISO_INSTANTIATE_WS(double)
+#undef MISO_INSTANTIATE_WS
+
+}  // namespace miso

@@ -1,0 +1,118 @@
+// run_sequential (miso/sequential.hpp): episodes in parallel (OpenMP), each one sequential.
+#include "miso/sequential.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <mutex>
+
+#include "host/eval/environment.hpp"
+#include "miso/error.hpp"
+#include "miso/solve.hpp"
+#include "miso/tasks.hpp"
+#include "miso/warm_start.hpp"
+
+namespace miso {
+
+int default_episode_steps(const std::string& task) {
+  if (task == "cartpole") return 50;
+  if (task == "reacher") return 250;
+  if (task == "driving") return 150;
+  if (task == "toy") return 5;
+  task_shape(task);  // unknown task: throws
+  return 0;
+}
+
+void mean_and_se(const std::vector<double>& v, double* mean, double* se) {
+  const double n = static_cast<double>(v.size());
+  double m = 0;
+  for (double x : v) m += x;
+  m = v.empty() ? 0 : m / n;
+  double ss = 0;
+  for (double x : v) ss += (x - m) * (x - m);
+  *mean = m;
+  *se = v.size() > 1 ? std::sqrt(ss / (n - 1)) / std::sqrt(n) : 0.0;
+}
+
+namespace {
+
+EpisodeLog run_episode(const SequentialOptions& o, int e, const TaskShape& sh, int steps) {
+  const int NX = sh.nx, NU = sh.nu, H = sh.horizon;
+  EpisodeLog log;
+  log.seed = o.first_seed + static_cast<std::uint64_t>(e);
+  auto env = host::make_environment(o.task, log.seed);
+  std::vector<double> x0(NX), ref((H + 1) * NX), ws_u(H * NU), ws_x((H + 1) * NX);
+  std::vector<double> sol_u(H * NU), sol_x((H + 1) * NX);
+  ProblemBatch<float> pb;
+  pb.task = o.task;
+  pb.B = 1;
+  pb.ids = {static_cast<std::uint32_t>(log.seed)};
+  for (int s = 0; s < steps; ++s) {
+    env->observe(x0.data(), ref.data());
+    if (s == 0) zero_warm_start<double>(o.task, ws_u.data(), ws_x.data());
+    else shift_warm_start<double>(o.task, sol_u.data(), sol_x.data(), x0.data(), ws_u.data(), ws_x.data());
+    StepInput in{x0.data(), ref.data(), ws_u.data(), ws_x.data(), e, s};
+    int K = 0;
+    std::vector<double> cands;
+    if (o.proposer) {
+      cands = o.proposer(in, K);
+      MISO_CHECK(cands.size() == static_cast<size_t>(K) * H * NU, "candidate proposer returned ", cands.size(),
+                 " values for K = ", K, ", expected K*H*NU");
+    }
+    if (!o.proposer || o.include_warm_start) {
+      cands.insert(cands.end(), ws_u.begin(), ws_u.end());
+      ++K;
+    }
+    pb.x0.assign(x0.begin(), x0.end());
+    pb.reference.assign(ref.begin(), ref.end());
+    const std::vector<float> cf(cands.begin(), cands.end());
+    const SolveResult<float> r = solve<float>(pb, cf.data(), K, o.solver, o.mode);
+    const float* u = r.selected_controls(0);
+    const float* x = r.selected_states(0);
+    for (int i = 0; i < H * NU; ++i) sol_u[i] = u[i];
+    for (int i = 0; i < (H + 1) * NX; ++i) sol_x[i] = x[i];
+    const double J = r.selected_cost(0);
+    if (o.on_step) o.on_step(in, std::vector<float>(u, u + H * NU), std::vector<float>(x, x + (H + 1) * NX), J);
+    log.step_costs.push_back(J);
+    log.selected.push_back(r.selected[0]);
+    env->step(sol_u.data(), sol_x.data());
+  }
+  double se = 0;
+  mean_and_se(log.step_costs, &log.mean, &se);
+  return log;
+}
+
+}  // namespace
+
+SequentialSummary run_sequential(const SequentialOptions& o) {
+  const TaskShape sh = task_shape(o.task);
+  MISO_CHECK(o.episodes >= 1, "episodes must be >= 1 (got ", o.episodes, ")");
+  MISO_CHECK(o.steps >= 0, "steps must be >= 0 (got ", o.steps, ")");
+  validate(o.solver, sh.nu);
+  const int steps = o.steps > 0 ? o.steps : default_episode_steps(o.task);
+  SequentialSummary sum;
+  sum.episodes.resize(o.episodes);
+  int done = 0;
+  std::mutex mu;
+  std::string error;
+#pragma omp parallel for schedule(dynamic)
+  for (int e = 0; e < o.episodes; ++e) {
+    try {
+      sum.episodes[e] = run_episode(o, e, sh, steps);
+    } catch (const std::exception& ex) {
+      std::lock_guard<std::mutex> lock(mu);
+      if (error.empty()) error = "episode " + std::to_string(e) + ": " + ex.what();
+    }
+    std::lock_guard<std::mutex> lock(mu);
+    ++done;
+    if (o.progress) std::fprintf(stderr, "\r%s: episode %d/%d", o.task.c_str(), done, o.episodes);
+  }
+  if (o.progress) std::fprintf(stderr, "\n");
+  MISO_CHECK(error.empty(), error);
+  std::vector<double> means;
+  for (const auto& ep : sum.episodes) means.push_back(ep.mean);
+  mean_and_se(means, &sum.mean, &sum.se);
+  sum.n = o.episodes;
+  return sum;
+}
+
+}  // namespace miso

@@ -1,0 +1,63 @@
+// Sequential (closed-loop) evaluation, spec/reference.md §9 and spec/port.md "Metrics": at each
+// step the problem psi is observed, the initializer proposes candidates from psi and the warm start,
+// the optimizer solves, the first control is executed on the task's plant, and the next warm start
+// is the solution shifted by one step. Per-step cost = J of the returned solution.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "miso/options.hpp"
+
+namespace miso {
+
+//! Episode length per task: cart-pole 50, reacher 250, driving 150, toy 5.
+int default_episode_steps(const std::string& task);
+
+//! Proposes K candidates (K x H x NU, physical units) for one step. ws_* is the warm start.
+//! The warm start is added as candidate K by the caller when `include_warm_start` is set.
+struct StepInput {
+  const double* x0;          //!< (NX)
+  const double* reference;   //!< (H+1, NX)
+  const double* ws_controls; //!< (H, NU)
+  const double* ws_states;   //!< (H+1, NX)
+  int episode = 0, step = 0;
+};
+using CandidateProposer = std::function<std::vector<double>(const StepInput&, int& K)>;
+
+struct SequentialOptions {
+  std::string task = "cartpole";
+  int episodes = 100;
+  std::uint64_t first_seed = 0;         //!< episode e uses seed first_seed + e
+  int steps = 0;                        //!< 0: default_episode_steps(task)
+  SolverOptions solver;                 //!< optimizer and budget
+  Mode mode = Mode::Single;
+  bool include_warm_start = true;       //!< add the warm start as one more candidate
+  CandidateProposer proposer;           //!< empty: the warm start alone
+  //! Called with one step's data (for data generation); may be empty.
+  std::function<void(const StepInput&, const std::vector<float>& solution_controls,
+                     const std::vector<float>& solution_states, double cost)> on_step;
+  bool progress = false;                //!< print a progress line to stderr
+};
+
+struct EpisodeLog {
+  std::uint64_t seed = 0;
+  std::vector<double> step_costs;       //!< J of each step's returned solution
+  std::vector<int> selected;            //!< candidate chosen at each step
+  double mean = 0;
+};
+
+struct SequentialSummary {
+  std::vector<EpisodeLog> episodes;
+  double mean = 0, se = 0;              //!< over episodes of the per-episode mean
+  int n = 0;
+};
+
+SequentialSummary run_sequential(const SequentialOptions& options);
+
+//! Mean and standard error (sample std / sqrt(n); 0 for n = 1).
+void mean_and_se(const std::vector<double>& v, double* mean, double* se);
+
+}  // namespace miso

@@ -1,0 +1,52 @@
+// `miso rollout`: sequential (closed-loop) episodes with the warm start, mean +- SE of the per-step J.
+#include <cstdio>
+#include <iostream>
+
+#include "command_registry.hpp"
+#include "miso/problem_file.hpp"
+#include "miso/sequential.hpp"
+#include "solver_cli.hpp"
+
+namespace {
+
+struct RolloutFlags {
+  std::string task, json;
+  int episodes = 100, steps = 0;
+  unsigned long long first_seed = 0;
+  miso::tools::SolverFlags solver;
+};
+
+MISO_COMMAND("rollout",
+             "Closed-loop episodes initialized by the warm start (the previous solution shifted one step): prints "
+             "mean +- standard error over episodes of the per-episode mean objective J.",
+             [](CLI::App& sub) {
+               auto f = std::make_shared<RolloutFlags>();
+               sub.add_option("--task", f->task, "toy | cartpole | reacher | driving")->required();
+               sub.add_option("--episodes", f->episodes, "number of episodes")->capture_default_str();
+               sub.add_option("--episode-seed", f->first_seed, "seed of the first episode (episode e: seed + e)")->capture_default_str();
+               sub.add_option("--steps", f->steps, "steps per episode (0: cartpole 50, reacher 250, driving 150, toy 5)");
+               sub.add_option("--json", f->json, "write per-episode results here");
+               miso::tools::add_solver_flags(sub, f->solver);
+               return [f]() {
+                 miso::SequentialOptions o;
+                 o.task = f->task;
+                 o.episodes = f->episodes;
+                 o.first_seed = f->first_seed;
+                 o.steps = f->steps;
+                 o.solver = miso::tools::make_solver_options(f->solver, f->task);
+                 o.progress = true;
+                 const auto s = miso::run_sequential(o);
+                 std::printf("%s warm-start sequential (%s, %d episodes): mean cost %.6g +- %.3g (SE)\n", f->task.c_str(),
+                             miso::optimizer_name(o.solver.optimizer).c_str(), s.n, s.mean, s.se);
+                 if (!f->json.empty()) {
+                   nlohmann::json eps = nlohmann::json::array();
+                   for (const auto& e : s.episodes) eps.push_back({{"seed", e.seed}, {"mean", e.mean}, {"step_costs", e.step_costs}});
+                   miso::write_json_file(f->json, {{"task", f->task}, {"method", "warm-start"},
+                                                   {"optimizer", miso::optimizer_name(o.solver.optimizer)},
+                                                   {"mean", s.mean}, {"se", s.se}, {"n", s.n}, {"episodes", eps}});
+                 }
+                 return 0;
+               };
+             });
+
+}  // namespace

@@ -1,0 +1,25 @@
+// The optimizer flags shared by `miso solve`, `miso rollout` (and later `miso eval`), mapped onto
+// miso::SolverOptions: the paper's online preset for the task, then any flag given overrides it.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <string>
+#include <vector>
+
+#include "miso/options.hpp"
+
+namespace miso::tools {
+
+struct SolverFlags {
+  std::string optimizer;          // empty: the task's default optimizer
+  std::string preset = "online";  // online | oracle
+  int iters = -1, linesearch = -1, samples = -1;
+  std::vector<double> noise_sigma;
+  double lambda = -1, budget_ms = 0;
+  unsigned long long seed = 0;
+};
+
+void add_solver_flags(CLI::App& app, SolverFlags& f);
+SolverOptions make_solver_options(const SolverFlags& f, const std::string& task);
+
+}  // namespace miso::tools

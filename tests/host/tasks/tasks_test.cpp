@@ -73,8 +73,8 @@ TYPED_TEST(TaskDerivatives, StepJacobiansMatchCentralDifferences) {
     random_point<T>(g, x, u);
     T::template step_jacobians<double>(p, x, u, A, B);
     fd_jacobians<T>(p, x, u, Af, Bf, 1e-6);
-    ASSERT_ALLCLOSE(A, Af, NX * NX, (Tol{1e-7, 1e-6})) << T::kName << " trial " << trial;
-    ASSERT_ALLCLOSE(B, Bf, NX * NU, (Tol{1e-7, 1e-6})) << T::kName << " trial " << trial;
+    ASSERT_TRUE(test::allclose(A, Af, NX * NX, Tol{1e-7, 1e-6})) << T::kName << " trial " << trial;
+    ASSERT_TRUE(test::allclose(B, Bf, NX * NU, Tol{1e-7, 1e-6})) << T::kName << " trial " << trial;
   }
 }
 
@@ -100,8 +100,8 @@ TYPED_TEST(TaskDerivatives, CostGradientsMatchCentralDifferences) {
       const double d = (T::template stage_cost<double>(p, 0, xp, up, ref) - T::template stage_cost<double>(p, 0, xm, um, ref)) / (2 * h);
       if (i < NX) fx[i] = d; else fu[i - NX] = d;
     }
-    ASSERT_ALLCLOSE(lx, fx, NX, (Tol{1e-6, 1e-6})) << T::kName << " trial " << trial;
-    ASSERT_ALLCLOSE(lu, fu, NU, (Tol{1e-6, 1e-6})) << T::kName << " trial " << trial;
+    ASSERT_TRUE(test::allclose(lx, fx, NX, Tol{1e-6, 1e-6})) << T::kName << " trial " << trial;
+    ASSERT_TRUE(test::allclose(lu, fu, NU, Tol{1e-6, 1e-6})) << T::kName << " trial " << trial;
     double tx[NX], txx[NX * NX];
     T::template terminal_cost_derivatives<double>(p, x, ref, tx, txx);
     for (int i = 0; i < NX; ++i) {
@@ -110,7 +110,7 @@ TYPED_TEST(TaskDerivatives, CostGradientsMatchCentralDifferences) {
       xp[i] += h; xm[i] -= h;
       fx[i] = (T::template terminal_cost<double>(p, xp, ref) - T::template terminal_cost<double>(p, xm, ref)) / (2 * h);
     }
-    ASSERT_ALLCLOSE(tx, fx, NX, (Tol{1e-6, 1e-6})) << T::kName << " trial " << trial;
+    ASSERT_TRUE(test::allclose(tx, fx, NX, Tol{1e-6, 1e-6})) << T::kName << " trial " << trial;
     // The Hessian model must be symmetric positive semi-definite (diagonal dominance is not
     // assumed: check v^T H v >= 0 on random directions).
     for (int rep = 0; rep < 10; ++rep) {
@@ -150,8 +150,8 @@ TEST(DrivingTask, LinearizationIsTheExactJacobianAwayFromClipping) {
     random_point<DrivingTask>(g, x, u);
     DrivingTask::step_jacobians<double>(p, x, u, A, B);
     DrivingTask::linearize<double>(p, x, u, Al, Bl);
-    ASSERT_ALLCLOSE(Al, A, 25, (Tol{1e-12, 1e-12}));
-    ASSERT_ALLCLOSE(Bl, B, 10, (Tol{1e-12, 1e-12}));
+    ASSERT_TRUE(test::allclose(Al, A, 25, Tol{1e-12, 1e-12}));
+    ASSERT_TRUE(test::allclose(Bl, B, 10, Tol{1e-12, 1e-12}));
   }
   // Near standstill the linearization keeps steering controllable (nuPlan's min velocity).
   const double x[5] = {0, 0, 0.2, 0.0, 0.1}, u[2] = {0, 0};

@@ -2,3 +2,6 @@
 miso_add_test(nn_layers_test ${CMAKE_CURRENT_LIST_DIR}/layers_test.cpp)
 miso_add_test(nn_transformer_test ${CMAKE_CURRENT_LIST_DIR}/transformer_test.cpp)
 miso_add_test(nn_model_file_test ${CMAKE_CURRENT_LIST_DIR}/model_file_test.cpp)
+miso_add_test(nn_losses_test ${CMAKE_CURRENT_LIST_DIR}/losses_test.cpp)
+miso_add_test(nn_trainer_test ${CMAKE_CURRENT_LIST_DIR}/trainer_test.cpp)
+miso_add_test(nn_toy_test ${CMAKE_CURRENT_LIST_DIR}/toy_test.cpp)

@@ -1,0 +1,291 @@
+// The training loop; see trainer.hpp.
+#include "host/nn/trainer.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <nlohmann/json.hpp>
+
+#include "host/io/safetensors.hpp"
+#include "host/nn/adamw.hpp"
+#include "host/nn/model_file.hpp"
+#include "host/nn/scaler.hpp"
+#include "host/nn/transformer.hpp"
+#include "miso/error.hpp"
+#include "miso/tasks.hpp"
+
+namespace miso::nn {
+
+using nlohmann::json;
+
+double default_learning_rate(const std::string& task) {
+  if (task == "reacher") return 1e-3;
+  if (task == "driving") return 1e-4;
+  task_shape(task);
+  return 3e-4;  // cart-pole, toy
+}
+
+namespace {
+
+uint64_t splitmix64(uint64_t& s) {
+  uint64_t z = (s += 0x9E3779B97F4A7C15ull);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+//! Fisher-Yates with splitmix64 seeded by (seed, a, b): the same permutation on every platform.
+void shuffle(std::vector<int64_t>& v, uint64_t seed, uint64_t a, uint64_t b) {
+  uint64_t s = seed * 0x2545F4914F6CDD1Dull ^ (a + 1) * 0x9E3779B97F4A7C15ull ^ (b + 7) * 0xD1B54A32D192ED03ull;
+  for (size_t i = v.size(); i > 1; --i) std::swap(v[i - 1], v[splitmix64(s) % i]);
+}
+
+struct Batch {
+  std::vector<float> src, us, xs, y, u, du;
+};
+
+// Gathers instances idx[begin, end) into the batch buffers.
+void gather(const io::Dataset& d, const std::vector<float>& feats, int src_dim, const std::vector<int64_t>& idx, size_t begin,
+            size_t end, Batch& b) {
+  const size_t n = end - begin, T = d.H, fs = T * src_dim, us = T * d.nu, xs = (T + 1) * d.nx;
+  b.src.resize(n * fs);
+  b.us.resize(n * us);
+  b.xs.resize(n * xs);
+  for (size_t i = 0; i < n; ++i) {
+    const size_t j = static_cast<size_t>(idx[begin + i]);
+    std::copy(feats.begin() + j * fs, feats.begin() + (j + 1) * fs, b.src.begin() + i * fs);
+    std::copy(d.input_trajectory.begin() + j * us, d.input_trajectory.begin() + (j + 1) * us, b.us.begin() + i * us);
+    std::copy(d.state_trajectory.begin() + j * xs, d.state_trajectory.begin() + (j + 1) * xs, b.xs.begin() + i * xs);
+  }
+}
+
+// y (B, T, K, nu) standardized -> u physical.
+void to_physical(const Scaler& s, const std::vector<float>& y, int nu, std::vector<float>& u) {
+  u.resize(y.size());
+  for (size_t i = 0; i < y.size(); ++i) u[i] = static_cast<float>(destandardize(s, y[i], static_cast<int>(i % nu)));
+}
+
+LossTerms validate(const io::Dataset& d, const std::vector<float>& feats, const Model& m, const std::vector<int64_t>& val_idx,
+                   const TrainOptions& o) {
+  LossTerms sum;
+  Batch b;
+  const int K = m.candidates(), nu = d.nu;
+  for (size_t begin = 0; begin < val_idx.size(); begin += static_cast<size_t>(o.batch)) {
+    const size_t end = std::min(val_idx.size(), begin + static_cast<size_t>(o.batch));
+    const int n = static_cast<int>(end - begin);
+    gather(d, feats, m.config.src_dim, val_idx, begin, end, b);
+    b.y.resize(static_cast<size_t>(n) * d.H * K * nu);
+    model_forward(m, b.src.data(), n, b.y.data());
+    to_physical(m.scalers.input_trajectory, b.y, nu, b.u);
+    const LossTerms r = miso_loss<float>(d.task, o.loss, o.weights, b.u.data(), b.us.data(), b.xs.data(), n, K, nullptr);
+    sum.total += r.total * n; sum.ctrl += r.ctrl * n; sum.state += r.state * n; sum.pd += r.pd * n;
+  }
+  const double N = static_cast<double>(val_idx.size());
+  if (N > 0) { sum.total /= N; sum.ctrl /= N; sum.state /= N; sum.pd /= N; }
+  return sum;
+}
+
+json options_json(const TrainOptions& o, int64_t n_train, int64_t n_val) {
+  return {{"epochs", o.epochs}, {"batch", o.batch}, {"lr", o.lr}, {"weight_decay", o.weight_decay}, {"clip", o.clip},
+          {"seed", o.seed}, {"val_fraction", o.val_fraction}, {"val_every", o.val_every}, {"standardize", o.standardize},
+          {"members", o.members}, {"n_train", n_train}, {"n_val", n_val},
+          {"selection", o.weights.state != 0 ? "val_state" : "val_total"}};
+}
+
+io::SafeTensors prefixed(const io::SafeTensors& st, const std::string& prefix) {
+  io::SafeTensors out;
+  out.metadata = st.metadata;
+  for (const auto& t : st.tensors)
+    if (t.name.rfind(prefix, 0) == 0) {
+      io::Tensor c = t;
+      c.name = t.name.substr(prefix.size());
+      out.tensors.push_back(std::move(c));
+    }
+  return out;
+}
+
+}  // namespace
+
+TrainResult train_model(const io::Dataset& data, const TrainOptions& o) {
+  io::validate_dataset(data);
+  MISO_CHECK(data.task == o.task, "train: dataset task '", data.task, "' != '", o.task, "'");
+  MISO_CHECK(data.n >= 1, "train: the dataset is empty");
+  MISO_CHECK(o.batch >= 1 && o.epochs >= 1, "train: batch and epochs must be positive");
+  MISO_CHECK(o.val_fraction >= 0 && o.val_fraction < 1, "train: val_fraction must be in [0, 1)");
+  MISO_CHECK(o.kind == ModelKind::Transformer || o.config.K == 1, "train: ensemble members are single-output (K = 1)");
+  const auto t_start = std::chrono::steady_clock::now();
+
+  // Split (seeded), scalers on the training part, features for every instance.
+  std::vector<int64_t> all(static_cast<size_t>(data.n));
+  for (int64_t i = 0; i < data.n; ++i) all[i] = i;
+  shuffle(all, o.seed, 0xC0FFEE, 0);
+  const int64_t n_val = static_cast<int64_t>(std::floor(static_cast<double>(data.n) * o.val_fraction));
+  const std::vector<int64_t> train_idx(all.begin(), all.end() - n_val), val_idx(all.end() - n_val, all.end());
+  MISO_CHECK(!train_idx.empty(), "train: no training instances after the split");
+
+  Model model = make_model(o.task, o.config, o.kind, o.members, o.seed);
+  model.loss = o.loss;
+  model.weights = o.weights;
+  if (o.standardize) model.scalers = fit_scalers(data, train_idx);
+
+  const auto specs = param_layout(o.config);
+  const int64_t P = param_count(o.config);
+  const int M = o.members;
+  std::vector<AdamWState> adam(M, make_adamw_state(P));
+  Model best = model;
+  double best_score = INFINITY;
+  int best_epoch = 0, start_epoch = 0;
+  json history = json::array();
+  const json opts = options_json(o, static_cast<int64_t>(train_idx.size()), n_val);
+
+  if (!o.resume.empty()) {
+    const io::SafeTensors ck = io::read_safetensors(o.resume);
+    auto it = ck.metadata.find("miso_train");
+    MISO_CHECK(it != ck.metadata.end(), "resume: '", o.resume, "' is not a miso training checkpoint");
+    const json st = json::parse(it->second);
+    const json saved = st.at("options");
+    for (const char* k : {"batch", "lr", "weight_decay", "clip", "seed", "val_fraction", "val_every", "members", "n_train", "n_val"})
+      MISO_CHECK(saved.at(k) == opts.at(k), "resume: checkpoint option '", k, "' = ", saved.at(k).dump(), " differs from ", opts.at(k).dump());
+    const Model ckm = model_from_safetensors(ck, "checkpoint '" + o.resume + "'", {"optim.", "best."});
+    MISO_CHECK(ckm.task == o.task && ckm.config.K == o.config.K && ckm.config.n_layer == o.config.n_layer &&
+                   ckm.config.n_embd == o.config.n_embd && ckm.loss == o.loss && static_cast<int>(ckm.members.size()) == M,
+               "resume: the checkpoint's model (task, K, layers, width, loss, members) differs from the requested one");
+    model.members = ckm.members;
+    model.scalers = ckm.scalers;
+    best = model_from_safetensors(prefixed(ck, "best."), "checkpoint '" + o.resume + "' (best)");
+    for (int m = 0; m < M; ++m) {
+      const std::string mp = member_prefix(model, m);
+      adam[m].step = st.at("steps").at(m).get<int64_t>();
+      for (const auto& p : specs) {
+        const auto mv = ck.f32("optim.m." + mp + p.name, p.shape), vv = ck.f32("optim.v." + mp + p.name, p.shape);
+        std::copy(mv.begin(), mv.end(), adam[m].m.begin() + p.offset);
+        std::copy(vv.begin(), vv.end(), adam[m].v.begin() + p.offset);
+      }
+    }
+    start_epoch = st.at("epochs_done").get<int>();
+    best_score = st.at("best_score").is_null() ? INFINITY : st.at("best_score").get<double>();
+    best_epoch = st.at("best_epoch").get<int>();
+    history = st.at("history");
+    MISO_CHECK(start_epoch <= o.epochs, "resume: the checkpoint has ", start_epoch, " epochs, more than the requested ", o.epochs);
+  }
+
+  std::vector<float> feats(static_cast<size_t>(data.n) * o.config.src_len * o.config.src_dim);
+  build_features(o.task, model.scalers, o.config, data.reference.data(), data.warm_start_input_trajectory.data(),
+                 data.warm_start_state_trajectory.data(), static_cast<int>(data.n), feats.data());
+
+  auto training_json = [&](int epochs_done) {
+    json j = opts;
+    j["epochs_done"] = epochs_done;
+    j["best_epoch"] = best_epoch;
+    j["history"] = history;
+    return j.dump();
+  };
+  auto save_checkpoint = [&](int epochs_done) {
+    if (o.checkpoint.empty()) return;
+    io::SafeTensors ck;
+    model.training_json = training_json(epochs_done);
+    model_to_safetensors(model, ck);
+    io::SafeTensors bst;
+    model_to_safetensors(best, bst);
+    for (auto& t : bst.tensors) { t.name = "best." + t.name; ck.tensors.push_back(std::move(t)); }
+    json steps = json::array();
+    for (int m = 0; m < M; ++m) {
+      const std::string mp = member_prefix(model, m);
+      for (const auto& p : specs) {
+        ck.add_f32("optim.m." + mp + p.name, p.shape, adam[m].m.data() + p.offset);
+        ck.add_f32("optim.v." + mp + p.name, p.shape, adam[m].v.data() + p.offset);
+      }
+      steps.push_back(adam[m].step);
+    }
+    ck.metadata["miso_train"] = json{{"options", opts}, {"epochs_done", epochs_done}, {"steps", steps},
+                                     {"best_score", std::isfinite(best_score) ? json(best_score) : json(nullptr)},
+                                     {"best_epoch", best_epoch}, {"history", history}}.dump();
+    io::write_safetensors(o.checkpoint, ck);
+  };
+
+  TrainResult result;
+  const AdamWOptions aopt{o.lr, 0.9, 0.999, 1e-8, o.weight_decay};
+  TransformerContext<float> ctx;
+  Batch b;
+  std::vector<float> grads(static_cast<size_t>(P));
+  const TransformerConfig& c = o.config;
+  const int K = c.K, nu = data.nu, T = data.H;
+  int64_t samples_this_call = 0;
+  double seconds_this_call = 0;
+  const int last_epoch = o.stop_after_epochs >= 0 ? std::min(o.epochs, start_epoch + o.stop_after_epochs) : o.epochs;
+
+  for (int e = start_epoch; e < last_epoch; ++e) {
+    const auto t0 = std::chrono::steady_clock::now();
+    double loss_sum = 0;
+    int64_t loss_n = 0;
+    for (int m = 0; m < M; ++m) {
+      std::vector<int64_t> order = train_idx;
+      shuffle(order, o.seed, static_cast<uint64_t>(m), static_cast<uint64_t>(e));
+      float* params = model.members[m].data();
+      for (size_t begin = 0; begin < order.size(); begin += static_cast<size_t>(o.batch)) {
+        const size_t end = std::min(order.size(), begin + static_cast<size_t>(o.batch));
+        const int n = static_cast<int>(end - begin);
+        gather(data, feats, c.src_dim, order, begin, end, b);
+        b.y.resize(static_cast<size_t>(n) * T * K * nu);
+        const DropoutRng drop{o.seed * 1000003ull + static_cast<uint64_t>(m), static_cast<uint32_t>(adam[m].step)};
+        transformer_forward(c, params, b.src.data(), n, b.y.data(), ctx, &drop);
+        to_physical(model.scalers.input_trajectory, b.y, nu, b.u);
+        b.du.resize(b.u.size());
+        const LossTerms r = miso_loss<float>(o.task, o.loss, o.weights, b.u.data(), b.us.data(), b.xs.data(), n, K, b.du.data());
+        MISO_CHECK(std::isfinite(r.total), "train: the loss became non-finite at epoch ", e + 1);
+        const Scaler& su = model.scalers.input_trajectory;
+        if (!su.scale.empty())
+          for (size_t i = 0; i < b.du.size(); ++i) b.du[i] *= static_cast<float>(su.scale[i % nu]);
+        transformer_backward(c, params, ctx, b.du.data(), grads.data(), GradientMode::Overwrite);
+        clip_grad_norm(grads.data(), P, o.clip);
+        adamw_step(aopt, adam[m], params, grads.data(), specs);
+        loss_sum += r.total * n;
+        loss_n += n;
+      }
+    }
+    const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    samples_this_call += loss_n;
+    seconds_this_call += dt;
+
+    EpochReport rep;
+    rep.epoch = e + 1;
+    rep.epochs = o.epochs;
+    rep.train_loss = loss_sum / static_cast<double>(loss_n);
+    rep.samples_per_s = static_cast<double>(loss_n) / std::max(dt, 1e-9);
+    const bool validate_now = e == 0 || (e + 1) % o.val_every == 0 || e + 1 == o.epochs;
+    if (validate_now && n_val > 0) {
+      rep.validated = true;
+      rep.val = validate(data, feats, model, val_idx, o);
+      const double score = o.weights.state != 0 ? rep.val.state : rep.val.total;
+      if (score < best_score) {
+        best_score = score;
+        best_epoch = e + 1;
+        best = model;
+        rep.improved = true;
+      }
+      history.push_back({{"epoch", e + 1}, {"train_loss", rep.train_loss}, {"val_total", rep.val.total}, {"val_ctrl", rep.val.ctrl},
+                         {"val_state", rep.val.state}, {"val_pd", rep.val.pd}});
+    } else if (n_val == 0 && e + 1 == o.epochs) {
+      best = model;
+      best_epoch = e + 1;
+      rep.improved = true;
+      history.push_back({{"epoch", e + 1}, {"train_loss", rep.train_loss}});
+    }
+    if (rep.improved) {
+      best.training_json = training_json(e + 1);
+      if (!o.best_out.empty()) save_model(o.best_out, best);
+    }
+    if (validate_now) save_checkpoint(e + 1);
+    rep.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+    rep.eta_s = seconds_this_call / static_cast<double>(e + 1 - start_epoch) * (o.epochs - e - 1);
+    if (o.progress) o.progress(rep);
+    result.history.push_back(rep);
+    result.epochs_done = e + 1;
+  }
+  if (result.epochs_done == 0) result.epochs_done = start_epoch;
+  model.training_json = training_json(result.epochs_done);
+  result.last = model;
+  result.best = best;
+  result.samples_per_s = static_cast<double>(samples_this_call) / std::max(seconds_this_call, 1e-9);
+  return result;
+}
+
+}  // namespace miso::nn

@@ -2,11 +2,11 @@
 #include "miso/sequential.hpp"
 
 #include <cmath>
-#include <cstdio>
 #include <mutex>
 
 #include "host/eval/environment.hpp"
 #include "miso/error.hpp"
+#include "miso/progress.hpp"
 #include "miso/solve.hpp"
 #include "miso/tasks.hpp"
 #include "miso/warm_start.hpp"
@@ -91,7 +91,7 @@ SequentialSummary run_sequential(const SequentialOptions& o) {
   const int steps = o.steps > 0 ? o.steps : default_episode_steps(o.task);
   SequentialSummary sum;
   sum.episodes.resize(o.episodes);
-  int done = 0;
+  Progress progress(o.task + " episodes", o.episodes, o.progress);
   std::mutex mu;
   std::string error;
 #pragma omp parallel for schedule(dynamic)
@@ -102,11 +102,8 @@ SequentialSummary run_sequential(const SequentialOptions& o) {
       std::lock_guard<std::mutex> lock(mu);
       if (error.empty()) error = "episode " + std::to_string(e) + ": " + ex.what();
     }
-    std::lock_guard<std::mutex> lock(mu);
-    ++done;
-    if (o.progress) std::fprintf(stderr, "\r%s: episode %d/%d", o.task.c_str(), done, o.episodes);
+    progress.tick();
   }
-  if (o.progress) std::fprintf(stderr, "\n");
   MISO_CHECK(error.empty(), error);
   std::vector<double> means;
   for (const auto& ep : sum.episodes) means.push_back(ep.mean);

@@ -70,8 +70,10 @@ ProblemBatch<S> sample_problems(const std::string& task, int count, std::uint64_
   pb.x0.resize(static_cast<size_t>(count) * sh.nx);
   pb.reference.resize(static_cast<size_t>(count) * (sh.horizon + 1) * sh.nx);
   pb.ids.resize(count);
-  std::vector<double> x(sh.nx), r((sh.horizon + 1) * sh.nx);
+  // Independent seeds: parallel sampling gives the same batch as a serial loop.
+#pragma omp parallel for schedule(dynamic)
   for (int b = 0; b < count; ++b) {
+    std::vector<double> x(sh.nx), r((sh.horizon + 1) * sh.nx);
     sample_problem(task, first_seed + b, x.data(), r.data());
     for (int i = 0; i < sh.nx; ++i) pb.x0[b * sh.nx + i] = S(x[i]);
     for (size_t i = 0; i < r.size(); ++i) pb.reference[b * r.size() + i] = S(r[i]);

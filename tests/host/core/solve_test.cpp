@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <map>
 #include <random>
 
 #include "common/allclose.hpp"
@@ -79,7 +80,9 @@ TEST_P(SolveAllTasks, BatchEqualsEachProblemAloneBitForBit) {
 TEST_P(SolveAllTasks, WarmStartGuaranteeOnTenThousandInstances) {
   const auto [task, opt, mode] = GetParam();
   const int B = 10000, K = 4;  // 3 random candidates + the warm start as candidate 3
-  const auto pb = sample_problems<float>(task, B, 1000000);
+  static std::map<std::string, ProblemBatch<float>> cache;  // driving scenarios take ms each: sample once
+  if (!cache.count(task)) cache[task] = sample_problems<float>(task, B, 1000000);
+  const auto& pb = cache[task];
   const auto cands = random_candidates(task, B, K, 2);
   const SolverOptions o = online_preset(task, opt);
   const auto r = solve<float>(pb, cands.data(), K, o, mode);

@@ -1,7 +1,15 @@
 // Reference implementations of the Transformer's layers; see layers.hpp.
+// Threading is ours, not Eigen's: Eigen's own GEMM threading (which starts a team for products as
+// small as 40 x 64 x 192 and costs milliseconds on a loaded 2-core machine) is off in this file, and
+// large products are split by rows of the output across the OpenMP team, each part a serial Eigen
+// product. The split depends only on the sizes and the team size, so results are reproducible.
+#define EIGEN_DONT_PARALLELIZE
 #include "host/nn/layers.hpp"
 
+#include <omp.h>
+
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 
 #include "kernels/common/philox.hpp"
@@ -18,6 +26,18 @@ using Stride = Eigen::OuterStride<>;
 template <class S> using SMap = Eigen::Map<MatR<S>, 0, Stride>;
 template <class S> using CSMap = Eigen::Map<const MatR<S>, 0, Stride>;
 
+// Team size for a product with `rows` output rows and `work` multiply-adds: serial when small.
+int team_size(int64_t rows, double work) {
+  if (work < 2e6 || rows < 16) return 1;
+  return std::max(1, std::min<int>(omp_get_max_threads(), static_cast<int>(rows / 8)));
+}
+// [begin, end) of part i of n over `rows` rows, in multiples of 8 rows.
+void split(int64_t rows, int i, int n, int64_t* begin, int64_t* end) {
+  const int64_t blocks = (rows + 7) / 8;
+  *begin = std::min(rows, blocks * i / n * 8);
+  *end = std::min(rows, blocks * (i + 1) / n * 8);
+}
+
 template <class Dst, class Src>
 void apply_grad(Dst&& dst, const Src& src, GradientMode mode) {
   if (mode == GradientMode::Overwrite) dst = src;
@@ -27,28 +47,48 @@ void apply_grad(Dst&& dst, const Src& src, GradientMode mode) {
 
 template <class S>
 void linear_forward(S* out, const S* inp, const S* w, const S* b, int N, int IC, int OC) {
-  Map<S> Y(out, N, OC);
-  Y.noalias() = CMap<S>(inp, N, IC) * CMap<S>(w, OC, IC).transpose();
-  if (b) Y.rowwise() += CVecMap<S>(b, OC).transpose();
+  const int nt = team_size(N, double(N) * IC * OC);
+#pragma omp parallel num_threads(nt) if (nt > 1)
+  {
+    int64_t r0, r1;
+    split(N, omp_get_thread_num(), omp_get_num_threads(), &r0, &r1);
+    if (r1 > r0) {
+      Map<S> Y(out + r0 * OC, r1 - r0, OC);
+      Y.noalias() = CMap<S>(inp + r0 * IC, r1 - r0, IC) * CMap<S>(w, OC, IC).transpose();
+      if (b) Y.rowwise() += CVecMap<S>(b, OC).transpose();
+    }
+  }
 }
 
 template <class S>
 void linear_backward(S* dinp, S* dw, S* db, const S* dout, const S* inp, const S* w, int N, int IC, int OC, GradientMode mode) {
-  CMap<S> dY(dout, N, OC);
-  if (dinp) Map<S>(dinp, N, IC).noalias() += dY * CMap<S>(w, OC, IC);
-  if (mode == GradientMode::Ignore) return;
-  if (dw) {
-    Map<S> dW(dw, OC, IC);
-    if (mode == GradientMode::Overwrite) dW.noalias() = dY.transpose() * CMap<S>(inp, N, IC);
-    else dW.noalias() += dY.transpose() * CMap<S>(inp, N, IC);
+  const int nt = team_size(N, double(N) * IC * OC);
+#pragma omp parallel num_threads(nt) if (nt > 1)
+  {
+    const int i = omp_get_thread_num(), n = omp_get_num_threads();
+    int64_t r0, r1;
+    // dinp: rows of the batch
+    split(N, i, n, &r0, &r1);
+    if (dinp && r1 > r0) Map<S>(dinp + r0 * IC, r1 - r0, IC).noalias() += CMap<S>(dout + r0 * OC, r1 - r0, OC) * CMap<S>(w, OC, IC);
+    // dw, db: rows of the weight (output channels), each a full sum over the batch in one thread
+    split(OC, i, n, &r0, &r1);
+    if (mode != GradientMode::Ignore && r1 > r0) {
+      using CSMapS = Eigen::Map<const MatR<S>, 0, Stride>;
+      CSMapS dY(dout + r0, N, r1 - r0, Stride(OC));
+      if (dw) {
+        Map<S> dW(dw + r0 * IC, r1 - r0, IC);
+        if (mode == GradientMode::Overwrite) dW.noalias() = dY.transpose() * CMap<S>(inp, N, IC);
+        else dW.noalias() += dY.transpose() * CMap<S>(inp, N, IC);
+      }
+      if (db) apply_grad(VecMap<S>(db + r0, r1 - r0), dY.colwise().sum().transpose(), mode);
+    }
   }
-  if (db) apply_grad(VecMap<S>(db, OC), dY.colwise().sum().transpose(), mode);
 }
 
 template <class S>
 void layernorm_forward(S* out, S* mean, S* rstd, const S* inp, const S* w, int N, int C) {
   const S eps = S(1e-5);
-#pragma omp parallel for schedule(static) if (N > 256)
+#pragma omp parallel for schedule(static) if (N > 2048)
   for (int i = 0; i < N; ++i) {
     const S* x = inp + static_cast<int64_t>(i) * C;
     S m = 0;
@@ -68,7 +108,7 @@ void layernorm_forward(S* out, S* mean, S* rstd, const S* inp, const S* w, int N
 template <class S>
 void layernorm_backward(S* dinp, S* dw, const S* dout, const S* inp, const S* w, const S* mean, const S* rstd, int N, int C,
                         GradientMode mode) {
-#pragma omp parallel for schedule(static) if (N > 256)
+#pragma omp parallel for schedule(static) if (N > 2048)
   for (int i = 0; i < N; ++i) {
     const S* x = inp + static_cast<int64_t>(i) * C;
     const S* dy = dout + static_cast<int64_t>(i) * C;
@@ -102,14 +142,14 @@ void layernorm_backward(S* dinp, S* dw, const S* dout, const S* inp, const S* w,
 template <class S>
 void gelu_forward(S* out, const S* inp, int64_t n) {
   const S k = S(0.70710678118654752440);
-#pragma omp parallel for schedule(static) if (n > 65536)
+#pragma omp parallel for schedule(static) if (n > 262144)
   for (int64_t i = 0; i < n; ++i) out[i] = S(0.5) * inp[i] * (S(1) + std::erf(inp[i] * k));
 }
 
 template <class S>
 void gelu_backward(S* dinp, const S* inp, const S* dout, int64_t n) {
   const S k = S(0.70710678118654752440), c = S(0.39894228040143267794);  // 1/sqrt(2), 1/sqrt(2 pi)
-#pragma omp parallel for schedule(static) if (n > 65536)
+#pragma omp parallel for schedule(static) if (n > 262144)
   for (int64_t i = 0; i < n; ++i) {
     const S x = inp[i];
     const S d = S(0.5) * (S(1) + std::erf(x * k)) + x * c * std::exp(S(-0.5) * x * x);
@@ -121,7 +161,7 @@ template <class S>
 void attention_forward(S* out, S* att, const S* qkv, const S* att_mask, int B, int T, int C, int NH) {
   const int hd = C / NH;
   const S scale = S(1) / std::sqrt(S(hd));
-#pragma omp parallel for schedule(static) if (B * NH > 1 && B * T > 64)
+#pragma omp parallel for schedule(static) if (B * NH > 1 && double(B) * T * T * C > 1e6)
   for (int bh = 0; bh < B * NH; ++bh) {
     const int b = bh / NH, h = bh % NH;
     const S* base = qkv + static_cast<int64_t>(b) * T * 3 * C;
@@ -144,7 +184,7 @@ template <class S>
 void attention_backward(S* dqkv, const S* dout, const S* qkv, const S* att, const S* att_mask, int B, int T, int C, int NH) {
   const int hd = C / NH;
   const S scale = S(1) / std::sqrt(S(hd));
-#pragma omp parallel for schedule(static) if (B * NH > 1 && B * T > 64)
+#pragma omp parallel for schedule(static) if (B * NH > 1 && double(B) * T * T * C > 1e6)
   for (int bh = 0; bh < B * NH; ++bh) {
     const int b = bh / NH, h = bh % NH;
     const S* base = qkv + static_cast<int64_t>(b) * T * 3 * C;
@@ -177,7 +217,7 @@ template <class S>
 void dropout_mask(S* mask, int64_t n, double p, uint64_t seed, uint32_t stream, uint32_t site) {
   const S keep = S(1.0 / (1.0 - p));
   const PhiloxKey key{{static_cast<uint32_t>(seed), static_cast<uint32_t>(seed >> 32)}};
-#pragma omp parallel for schedule(static) if (n > 65536)
+#pragma omp parallel for schedule(static) if (n > 262144)
   for (int64_t j = 0; j < (n + 3) / 4; ++j) {
     const PhiloxCounter ctr{{static_cast<uint32_t>(j), static_cast<uint32_t>(static_cast<uint64_t>(j) >> 32), stream, site}};
     const PhiloxCounter r = philox4x32_10(ctr, key);

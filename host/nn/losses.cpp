@@ -22,7 +22,7 @@ LossTerms miso_loss_task(const typename Task::Params& params, LossKind kind, con
   if (du) std::fill(du, du + static_cast<size_t>(B) * T * K * NU, S(0));
   auto U = [&](int b, int t, int k, int d) -> const S& { return u[((static_cast<size_t>(b) * T + t) * K + k) * NU + d]; };
 
-#pragma omp parallel for schedule(static) if (B * K > 64)
+#pragma omp parallel for schedule(static) if (B > 1 && B * K > 64)
   for (int b = 0; b < B; ++b) {
     std::vector<S> gc(static_cast<size_t>(K) * T * NU), gs(gc.size(), S(0));  // dL_ctrl/du, dL_state/du per k
     std::vector<S> dist(static_cast<size_t>(K) * K, S(0));

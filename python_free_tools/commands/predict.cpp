@@ -1,0 +1,67 @@
+// `miso predict`: problems JSON in, the model's K candidate control sequences per problem out (physical
+// units), written as the same problems document with "candidates" filled in, so `miso solve` reads it.
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "command_registry.hpp"
+#include "miso/error.hpp"
+#include "miso/nn/model.hpp"
+#include "miso/nn/predictor.hpp"
+#include "miso/problem_file.hpp"
+#include "miso/tasks.hpp"
+
+namespace {
+
+struct PredictFlags {
+  std::string model, problems, out;
+};
+
+std::function<int()> setup_predict(CLI::App& sub);
+
+MISO_COMMAND("predict",
+             "Predict K initial solutions per problem with a trained model. IN: the `miso solve` problems JSON "
+             "(warm_start {controls, states} used as the network input; zeros when absent). OUT: the same document "
+             "with \"candidates\": [K x H x NU] per problem, ready for `miso solve`.",
+             setup_predict);
+
+std::function<int()> setup_predict(CLI::App& sub) {
+  auto f = std::make_shared<PredictFlags>();
+  sub.add_option("--model", f->model, "model file (safetensors)")->required();
+  sub.add_option("--problems", f->problems, "problems JSON")->required();
+  sub.add_option("--out", f->out, "output problems JSON with candidates (written atomically)")->required();
+  return [f]() {
+    const miso::nn::Model model = miso::nn::load_model(f->model);
+    const miso::ProblemFile pf = miso::read_problem_file(f->problems);
+    MISO_CHECK(pf.problems.task == model.task, "the problems are for task '", pf.problems.task, "' but the model is for '",
+               model.task, "'");
+    const miso::TaskShape ts = miso::task_shape(model.task);
+    const int B = pf.problems.B, H = ts.horizon, NU = ts.nu, K = model.candidates();
+    const std::vector<float> x0(pf.problems.x0.begin(), pf.problems.x0.end()), ref(pf.problems.reference.begin(), pf.problems.reference.end()),
+        wsu(pf.ws_controls.begin(), pf.ws_controls.end()), wsx(pf.ws_states.begin(), pf.ws_states.end());
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::vector<float> cand = miso::nn::predict_candidates(model, x0.data(), ref.data(), wsu.data(), wsx.data(), B);
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    nlohmann::json doc = miso::read_json_file(f->problems);
+    for (int b = 0; b < B; ++b) {
+      nlohmann::json ks = nlohmann::json::array();
+      for (int k = 0; k < K; ++k) {
+        nlohmann::json seq = nlohmann::json::array();
+        for (int t = 0; t < H; ++t) {
+          nlohmann::json row = nlohmann::json::array();
+          for (int d = 0; d < NU; ++d) row.push_back(cand[((static_cast<size_t>(b) * K + k) * H + t) * NU + d]);
+          seq.push_back(row);
+        }
+        ks.push_back(seq);
+      }
+      doc["problems"][b]["candidates"] = ks;
+    }
+    miso::write_json_file(f->out, doc);
+    std::printf("predicted %d x %d candidates (%s, task %s) in %.2f ms; wrote %s\n", B, K,
+                model.kind == miso::nn::ModelKind::Ensemble ? "ensemble" : "transformer", model.task.c_str(), ms, f->out.c_str());
+    return 0;
+  };
+}
+
+}  // namespace

@@ -27,5 +27,5 @@ struct CommandRegistrar {
 #define MISO_COMMAND_CONCAT2(a, b) a##b
 #define MISO_COMMAND_CONCAT(a, b) MISO_COMMAND_CONCAT2(a, b)
 //! MISO_COMMAND("solve", "help text", [](CLI::App& sub) { ...; return [=]() { return 0; }; });
-#define MISO_COMMAND(name, help, setup) \
-  static ::miso::tools::CommandRegistrar MISO_COMMAND_CONCAT(miso_command_, __LINE__){::miso::tools::Command{name, help, setup}}
+#define MISO_COMMAND(name, help, ...) \
+  static ::miso::tools::CommandRegistrar MISO_COMMAND_CONCAT(miso_command_, __LINE__){::miso::tools::Command{name, help, __VA_ARGS__}}

@@ -36,16 +36,16 @@ void zero_warm_start(const std::string& task, S* ws_u, S* ws_x) {
 }
 
 template <class S>
-std::vector<S> append_candidate(const std::vector<S>& cands, int B, int K, const std::vector<S>& extra, int H, int nu) {
+std::vector<S> with_warm_start_candidate(const std::vector<S>& cands, int B, int K, const std::vector<S>& ws, int H, int nu) {
   const size_t per = static_cast<size_t>(H) * nu;
-  MISO_CHECK(cands.size() == static_cast<size_t>(B) * K * per, "append_candidate: candidates have ", cands.size(),
-             " values, expected B*K*H*NU = ", B * K * per);
-  MISO_CHECK(extra.size() == static_cast<size_t>(B) * per, "append_candidate: extra has ", extra.size(),
+  MISO_CHECK(cands.size() == static_cast<size_t>(B) * K * per, "with_warm_start_candidate: candidates have ",
+             cands.size(), " values, expected B*K*H*NU = ", B * K * per);
+  MISO_CHECK(ws.size() == static_cast<size_t>(B) * per, "with_warm_start_candidate: warm starts have ", ws.size(),
              " values, expected B*H*NU = ", B * per);
   std::vector<S> out(static_cast<size_t>(B) * (K + 1) * per);
   for (int b = 0; b < B; ++b) {
-    std::copy(cands.begin() + b * K * per, cands.begin() + (b + 1) * K * per, out.begin() + b * (K + 1) * per);
-    std::copy(extra.begin() + b * per, extra.begin() + (b + 1) * per, out.begin() + (b * (K + 1) + K) * per);
+    std::copy(ws.begin() + b * per, ws.begin() + (b + 1) * per, out.begin() + b * (K + 1) * per);
+    std::copy(cands.begin() + b * K * per, cands.begin() + (b + 1) * K * per, out.begin() + (b * (K + 1) + 1) * per);
   }
   return out;
 }
@@ -53,7 +53,7 @@ std::vector<S> append_candidate(const std::vector<S>& cands, int B, int K, const
 #define MISO_INSTANTIATE_WS(S)                                                                         \
   template void shift_warm_start<S>(const std::string&, const S*, const S*, const S*, S*, S*);        \
   template void zero_warm_start<S>(const std::string&, S*, S*);                                       \
-  template std::vector<S> append_candidate<S>(const std::vector<S>&, int, int, const std::vector<S>&, int, int);
+  template std::vector<S> with_warm_start_candidate<S>(const std::vector<S>&, int, int, const std::vector<S>&, int, int);
 MISO_INSTANTIATE_WS(float)
 MISO_INSTANTIATE_WS(double)
 #undef MISO_INSTANTIATE_WS

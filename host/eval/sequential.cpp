@@ -33,6 +33,13 @@ void mean_and_se(const std::vector<double>& v, double* mean, double* se) {
   *se = v.size() > 1 ? std::sqrt(ss / (n - 1)) / std::sqrt(n) : 0.0;
 }
 
+std::uint32_t step_stream_id(std::uint64_t seed, int step) {
+  std::uint64_t z = seed * 0x100000001B3ull + static_cast<std::uint64_t>(step) + 0x9E3779B97F4A7C15ull;  // splitmix64
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return static_cast<std::uint32_t>(z ^ (z >> 31));
+}
+
 namespace {
 
 EpisodeLog run_episode(const SequentialOptions& o, int e, const TaskShape& sh, int steps) {
@@ -45,7 +52,7 @@ EpisodeLog run_episode(const SequentialOptions& o, int e, const TaskShape& sh, i
   ProblemBatch<float> pb;
   pb.task = o.task;
   pb.B = 1;
-  pb.ids = {static_cast<std::uint32_t>(log.seed)};
+  pb.ids = {0};
   for (int s = 0; s < steps; ++s) {
     env->observe(x0.data(), ref.data());
     if (s == 0) zero_warm_start<double>(o.task, ws_u.data(), ws_x.data());
@@ -59,9 +66,10 @@ EpisodeLog run_episode(const SequentialOptions& o, int e, const TaskShape& sh, i
                  " values for K = ", K, ", expected K*H*NU");
     }
     if (!o.proposer || o.include_warm_start) {
-      cands.insert(cands.end(), ws_u.begin(), ws_u.end());
+      cands.insert(cands.begin(), ws_u.begin(), ws_u.end());
       ++K;
     }
+    pb.ids[0] = step_stream_id(log.seed, s);
     pb.x0.assign(x0.begin(), x0.end());
     pb.reference.assign(ref.begin(), ref.end());
     const std::vector<float> cf(cands.begin(), cands.end());
@@ -71,7 +79,7 @@ EpisodeLog run_episode(const SequentialOptions& o, int e, const TaskShape& sh, i
     for (int i = 0; i < H * NU; ++i) sol_u[i] = u[i];
     for (int i = 0; i < (H + 1) * NX; ++i) sol_x[i] = x[i];
     const double J = r.selected_cost(0);
-    if (o.on_step) o.on_step(in, std::vector<float>(u, u + H * NU), std::vector<float>(x, x + (H + 1) * NX), J);
+    if (o.on_step) o.on_step(in, r);
     log.step_costs.push_back(J);
     log.selected.push_back(r.selected[0]);
     env->step(sol_u.data(), sol_x.data());

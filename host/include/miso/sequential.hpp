@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "miso/options.hpp"
+#include "miso/solve.hpp"
 
 namespace miso {
 
@@ -17,7 +18,8 @@ namespace miso {
 int default_episode_steps(const std::string& task);
 
 //! Proposes K candidates (K x H x NU, physical units) for one step. ws_* is the warm start.
-//! The warm start is added as candidate K by the caller when `include_warm_start` is set.
+//! When `include_warm_start` is set the warm start becomes candidate 0 and the proposals follow
+//! (candidate 0 keeps the noise stream a warm-start-only run gives it, so MPPI results compare).
 struct StepInput {
   const double* x0;          //!< (NX)
   const double* reference;   //!< (H+1, NX)
@@ -36,9 +38,9 @@ struct SequentialOptions {
   Mode mode = Mode::Single;
   bool include_warm_start = true;       //!< add the warm start as one more candidate
   CandidateProposer proposer;           //!< empty: the warm start alone
-  //! Called with one step's data (for data generation); may be empty.
-  std::function<void(const StepInput&, const std::vector<float>& solution_controls,
-                     const std::vector<float>& solution_states, double cost)> on_step;
+  //! Called with each step's problem and its solve result (data generation, evaluation); may be empty.
+  //! Called from several threads at once (one per episode in flight).
+  std::function<void(const StepInput&, const SolveResult<float>&)> on_step;
   bool progress = false;                //!< print a progress line to stderr
 };
 
@@ -56,6 +58,10 @@ struct SequentialSummary {
 };
 
 SequentialSummary run_sequential(const SequentialOptions& options);
+
+//! The RNG stream id (MPPI noise) of step `step` of the episode with seed `seed`: distinct per step,
+//! so consecutive steps do not reuse one noise draw.
+std::uint32_t step_stream_id(std::uint64_t seed, int step);
 
 //! Mean and standard error (sample std / sqrt(n); 0 for n = 1).
 void mean_and_se(const std::vector<double>& v, double* mean, double* se);

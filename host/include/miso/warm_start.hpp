@@ -22,8 +22,10 @@ void shift_warm_start(const std::string& task, const S* prev_controls, const S* 
 template <class S>
 void zero_warm_start(const std::string& task, S* ws_controls /*(H,NU)*/, S* ws_states /*(H+1,NX)*/);
 
-//! (B,K,H,NU) + (B,H,NU) -> (B,K+1,H,NU): extra goes last, as candidate K.
+//! MISO*: (B,K,H,NU) candidates and (B,H,NU) warm starts -> (B,K+1,H,NU) with the warm start as
+//! candidate 0 (so it keeps the RNG stream a warm-start-only solve gives it) and the K after it.
 template <class S>
-std::vector<S> append_candidate(const std::vector<S>& candidates, int B, int K, const std::vector<S>& extra, int H, int nu);
+std::vector<S> with_warm_start_candidate(const std::vector<S>& candidates, int B, int K, const std::vector<S>& warm_start,
+                                         int H, int nu);
 
 }  // namespace miso

@@ -73,7 +73,8 @@ TEST(Sequential, ShiftedWarmStart) {
   EXPECT_EQ(dwu[78], 0.0);  // zero-padded last row
   EXPECT_EQ(dwx[0], 0.0);
   EXPECT_NEAR(dwx[5 + 3], 10.6, 1e-12);  // v after one step of 3 m/s^2
-  EXPECT_EQ(append_candidate<double>({1, 2, 3, 4}, 2, 1, {9, 8, 7, 6}, 2, 1), (std::vector<double>{1, 2, 9, 8, 3, 4, 7, 6}));
+  EXPECT_EQ(with_warm_start_candidate<double>({1, 2, 3, 4}, 2, 1, {9, 8, 7, 6}, 2, 1),
+            (std::vector<double>{9, 8, 1, 2, 7, 6, 3, 4}));
 }
 
 TEST(Sequential, DrivingPlantFollowsItsReference) {

@@ -1,0 +1,307 @@
+// run_eval (miso/evaluate.hpp): methods as candidate proposers over a batch of instances, shared by
+// the one-off setting (all logged instances at once) and the sequential one (one step at a time).
+#include "miso/evaluate.hpp"
+
+#include <cmath>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <sys/stat.h>
+
+#include "kernels/common/philox.hpp"
+#include "miso/error.hpp"
+#include "miso/nn/predictor.hpp"
+#include "miso/progress.hpp"
+#include "miso/sequential.hpp"
+#include "miso/solve.hpp"
+#include "miso/tasks.hpp"
+#include "miso/warm_start.hpp"
+
+namespace miso {
+
+Setting parse_setting(const std::string& s) {
+  if (s == "one-off") return Setting::OneOff;
+  if (s == "sequential") return Setting::Sequential;
+  throw Error("unknown setting '" + s + "' (expected one-off or sequential)");
+}
+std::string setting_name(Setting s) { return s == Setting::OneOff ? "one-off" : "sequential"; }
+
+const std::vector<std::string>& method_names() {
+  static const std::vector<std::string> names{"warm-start",   "warm-start-perturb", "regression",    "regression-perturb",
+                                              "multi-output", "ensemble",           "miso-pd",       "miso-wta",
+                                              "miso-mix",     "miso-pd-star",       "miso-wta-star", "miso-mix-star",
+                                              "oracle"};
+  return names;
+}
+
+std::string model_path(const std::string& dir, const std::string& task, const std::string& name, int K) {
+  const std::string base = dir + "/" + task + "/" + name;
+  struct stat st;
+  const std::string with_k = base + "-K" + std::to_string(K) + ".safetensors";
+  return ::stat(with_k.c_str(), &st) == 0 ? with_k : base + ".safetensors";
+}
+
+namespace {
+
+// B instances: x0 (B,NX), reference (B,H+1,NX), warm start (B,H,NU) and (B,H+1,NX), stream ids (B).
+struct Instances {
+  int B = 0;
+  std::vector<float> x0, reference, ws_u, ws_x;
+  std::vector<std::uint32_t> ids;
+};
+
+// One initializer: its candidates for a batch of instances (the warm start, for MISO*, is put in
+// front by the caller).
+struct Method {
+  std::string name;
+  bool with_warm_start = false;  // MISO*: the warm start is candidate 0
+  bool oracle = false;           // solved with the oracle budget
+  std::function<std::vector<float>(const Instances&, int& K)> propose;
+};
+
+std::vector<float> tile_with_noise(const std::vector<float>& base /*(B,H,NU)*/, const Instances& in, int K, int per,
+                                   double sigma, std::uint64_t seed) {
+  std::vector<float> out(static_cast<size_t>(in.B) * K * per);
+  for (int b = 0; b < in.B; ++b)
+    for (int k = 0; k < K; ++k)
+      for (int i = 0; i < per; ++i)  // Philox stream (seed; id, 0x9E37 marks perturbation noise, k)
+        out[(static_cast<size_t>(b) * K + k) * per + i] =
+            float(base[static_cast<size_t>(b) * per + i] + sigma * philox_normal(seed, in.ids[b], 0x9E37u, k, i));
+  return out;
+}
+
+class MethodFactory {
+ public:
+  MethodFactory(const EvalOptions& o) : o_(o), sh_(task_shape(o.task)) {}
+
+  Method make(const std::string& name) {
+    Method m;
+    m.name = name;
+    const int per = sh_.horizon * sh_.nu, K = o_.K;
+    auto ws = [](const Instances& in, int& k) { k = 1; return in.ws_u; };
+    if (name == "warm-start") m.propose = ws;
+    else if (name == "oracle") { m.propose = ws; m.oracle = true; }
+    else if (name == "warm-start-perturb")
+      m.propose = [this, K, per](const Instances& in, int& k) { k = K; return tile_with_noise(in.ws_u, in, K, per, o_.perturb_sigma, o_.seed); };
+    else if (name == "regression")
+      m.propose = model_proposer("regression", 1);
+    else if (name == "regression-perturb") {
+      auto reg = model_proposer("regression", 1);
+      m.propose = [this, reg, K, per](const Instances& in, int& k) {
+        int one = 0;
+        const auto base = reg(in, one);
+        k = K;
+        return tile_with_noise(base, in, K, per, o_.perturb_sigma, o_.seed);
+      };
+    } else if (name == "multi-output" || name == "ensemble" || name == "miso-pd" || name == "miso-wta" || name == "miso-mix")
+      m.propose = model_proposer(name, K);
+    else if (name == "miso-pd-star" || name == "miso-wta-star" || name == "miso-mix-star") {
+      m.propose = model_proposer(name.substr(0, name.size() - 5), K);
+      m.with_warm_start = true;
+    } else {
+      std::string all;
+      for (const auto& n : method_names()) all += (all.empty() ? "" : ", ") + n;
+      throw Error("unknown method '" + name + "' (expected one of: " + all + ")");
+    }
+    return m;
+  }
+
+ private:
+  // A model's K candidates; an ensemble of K is the first K members of the ensemble file.
+  std::function<std::vector<float>(const Instances&, int&)> model_proposer(const std::string& file, int K) {
+    const std::string path = model_path(o_.models_dir, o_.task, file, K);
+    auto model = std::make_shared<nn::Model>(nn::load_model(path));
+    MISO_CHECK(model->task == o_.task, path, " is a model for task '", model->task, "', not '", o_.task, "'");
+    if (model->kind == nn::ModelKind::Ensemble && model->candidates() > K) model->members.resize(K);
+    MISO_CHECK(model->candidates() == K, path, " proposes ", model->candidates(), " candidates but K = ", K,
+               " was asked for (train one with --K ", K, " or name it ", file, "-K", K, ".safetensors)");
+    return [model](const Instances& in, int& k) {
+      k = model->candidates();
+      return nn::predict_candidates(*model, in.x0.data(), in.reference.data(), in.ws_u.data(), in.ws_x.data(), in.B);
+    };
+  }
+
+  const EvalOptions& o_;
+  TaskShape sh_;
+};
+
+// Candidates of a method for the instances, the warm start in front for MISO*.
+std::vector<float> candidates_for(const Method& m, const Instances& in, int H, int NU, int& K) {
+  std::vector<float> c = m.propose(in, K);
+  if (!m.with_warm_start) return c;
+  c = with_warm_start_candidate<float>(c, in.B, K, in.ws_u, H, NU);
+  ++K;
+  return c;
+}
+
+ProblemBatch<float> batch_of(const std::string& task, const Instances& in) {
+  ProblemBatch<float> pb;
+  pb.task = task;
+  pb.B = in.B;
+  pb.x0 = in.x0;
+  pb.reference = in.reference;
+  pb.ids = in.ids;
+  return pb;
+}
+
+// Checks MISO*'s guarantee for one solve against the warm-start candidate (index 0) of that solve.
+void check_guarantee(const Method& m, const SolveResult<float>& r, Mode mode, const std::string& where) {
+  if (!m.with_warm_start) return;
+  for (int b = 0; b < r.B; ++b) {
+    const size_t sel = static_cast<size_t>(b) * r.K + r.selected[b], ws = static_cast<size_t>(b) * r.K;
+    const bool ok = mode == Mode::Multiple ? r.cost[sel] <= r.cost[ws] : r.initial_cost[sel] <= r.initial_cost[ws];
+    MISO_CHECK(ok, m.name, ": the warm-start guarantee failed at ", where, " instance ", b, " (selected ", r.cost[sel],
+               " vs warm start ", r.cost[ws], "): this is a bug");
+  }
+}
+
+EvalRow finish_row(const std::string& name, int K, std::vector<double> values, const std::vector<int>& counts,
+                   long long n_sel, long long not_worse) {
+  EvalRow row;
+  row.method = name;
+  row.K = K;
+  mean_and_se(values, &row.mean, &row.se);
+  row.n = static_cast<int>(values.size());
+  row.values = std::move(values);
+  row.share_not_worse_than_warm_start = n_sel > 0 ? double(not_worse) / double(n_sel) : 0.0;
+  for (int c : counts) row.argmin_frequency.push_back(n_sel > 0 ? double(c) / double(n_sel) : 0.0);
+  return row;
+}
+
+// The one-off instances: every step of warm-start closed-loop test episodes.
+Instances logged_instances(const EvalOptions& o, const TaskShape& sh) {
+  SequentialOptions so;
+  so.task = o.task;
+  so.episodes = o.episodes;
+  so.first_seed = o.first_seed;
+  so.steps = o.steps;
+  so.solver = o.online;
+  so.progress = o.progress;
+  const int steps = o.steps > 0 ? o.steps : default_episode_steps(o.task);
+  const int NX = sh.nx, NU = sh.nu, H = sh.horizon;
+  Instances in;
+  in.B = o.episodes * steps;
+  in.x0.resize(static_cast<size_t>(in.B) * NX);
+  in.reference.resize(static_cast<size_t>(in.B) * (H + 1) * NX);
+  in.ws_u.resize(static_cast<size_t>(in.B) * H * NU);
+  in.ws_x.resize(static_cast<size_t>(in.B) * (H + 1) * NX);
+  in.ids.resize(in.B);
+  so.on_step = [&](const StepInput& s, const SolveResult<float>&) {
+    const size_t row = static_cast<size_t>(s.episode) * steps + s.step;
+    std::copy(s.x0, s.x0 + NX, in.x0.begin() + row * NX);
+    std::copy(s.reference, s.reference + (H + 1) * NX, in.reference.begin() + row * (H + 1) * NX);
+    std::copy(s.ws_controls, s.ws_controls + H * NU, in.ws_u.begin() + row * H * NU);
+    std::copy(s.ws_states, s.ws_states + (H + 1) * NX, in.ws_x.begin() + row * (H + 1) * NX);
+    in.ids[row] = step_stream_id(o.first_seed + s.episode, s.step);
+  };
+  run_sequential(so);
+  return in;
+}
+
+std::vector<EvalRow> eval_one_off(const EvalOptions& o, std::vector<Method>& methods, const TaskShape& sh) {
+  const Instances in = logged_instances(o, sh);
+  const ProblemBatch<float> pb = batch_of(o.task, in);
+  const auto ws_result = solve<float>(pb, in.ws_u.data(), 1, o.online, o.mode);
+  std::vector<EvalRow> rows;
+  for (const Method& m : methods) {
+    int K = 0;
+    const std::vector<float> c = candidates_for(m, in, sh.horizon, sh.nu, K);
+    const auto r = solve<float>(pb, c.data(), K, m.oracle ? o.oracle : o.online, o.mode);
+    check_guarantee(m, r, o.mode, "one-off");
+    std::vector<double> values(in.B);
+    std::vector<int> counts(K, 0);
+    long long not_worse = 0;
+    for (int b = 0; b < in.B; ++b) {
+      values[b] = r.selected_cost(b);
+      ++counts[r.selected[b]];
+      not_worse += r.selected_cost(b) <= ws_result.selected_cost(b);
+    }
+    rows.push_back(finish_row(m.name, K, std::move(values), counts, in.B, not_worse));
+    if (o.progress) std::fprintf(stderr, "eval %s one-off: %s done\n", o.task.c_str(), m.name.c_str());
+  }
+  return rows;
+}
+
+std::vector<EvalRow> eval_sequential(const EvalOptions& o, std::vector<Method>& methods, const TaskShape& sh) {
+  std::vector<EvalRow> rows;
+  for (const Method& m : methods) {
+    SequentialOptions so;
+    so.task = o.task;
+    so.episodes = o.episodes;
+    so.first_seed = o.first_seed;
+    so.steps = o.steps;
+    so.solver = m.oracle ? o.oracle : o.online;
+    so.mode = o.mode;
+    so.progress = o.progress;
+    so.include_warm_start = m.with_warm_start || m.name == "warm-start" || m.name == "oracle";
+    if (m.name != "warm-start" && m.name != "oracle")
+      so.proposer = [&](const StepInput& s, int& K) {
+        Instances one;
+        one.B = 1;
+        one.x0.assign(s.x0, s.x0 + sh.nx);
+        one.reference.assign(s.reference, s.reference + (sh.horizon + 1) * sh.nx);
+        one.ws_u.assign(s.ws_controls, s.ws_controls + sh.horizon * sh.nu);
+        one.ws_x.assign(s.ws_states, s.ws_states + (sh.horizon + 1) * sh.nx);
+        one.ids = {step_stream_id(o.first_seed + s.episode, s.step)};
+        const std::vector<float> c = m.propose(one, K);
+        return std::vector<double>(c.begin(), c.end());
+      };
+    std::mutex mu;
+    std::vector<int> counts;
+    long long n_sel = 0, not_worse = 0;
+    so.on_step = [&](const StepInput& s, const SolveResult<float>& r) {
+      check_guarantee(m, r, o.mode, "sequential step " + std::to_string(s.step) + " of episode " + std::to_string(s.episode));
+      // The warm start solved alone at the same state: what the warm-start method would return here.
+      ProblemBatch<float> pb;
+      pb.task = o.task;
+      pb.B = 1;
+      pb.x0.assign(s.x0, s.x0 + sh.nx);
+      pb.reference.assign(s.reference, s.reference + (sh.horizon + 1) * sh.nx);
+      pb.ids = {step_stream_id(o.first_seed + s.episode, s.step)};
+      const std::vector<float> ws(s.ws_controls, s.ws_controls + sh.horizon * sh.nu);
+      const auto alone = solve<float>(pb, ws.data(), 1, o.online, o.mode);
+      std::lock_guard<std::mutex> lock(mu);
+      if (counts.empty()) counts.assign(r.K, 0);
+      ++counts[r.selected[0]];
+      ++n_sel;
+      not_worse += r.selected_cost(0) <= alone.selected_cost(0);
+    };
+    const SequentialSummary sum = run_sequential(so);
+    std::vector<double> values;
+    for (const auto& e : sum.episodes) values.push_back(e.mean);
+    rows.push_back(finish_row(m.name, static_cast<int>(counts.size()), std::move(values), counts, n_sel, not_worse));
+  }
+  return rows;
+}
+
+}  // namespace
+
+nlohmann::json EvalReport::to_json() const {
+  nlohmann::json rs = nlohmann::json::array();
+  for (const auto& r : rows)
+    rs.push_back({{"method", r.method}, {"K", r.K}, {"mean", r.mean}, {"se", r.se}, {"n", r.n},
+                  {"share_not_worse_than_warm_start", r.share_not_worse_than_warm_start},
+                  {"argmin_frequency", r.argmin_frequency}, {"values", r.values}});
+  return {{"task", options.task}, {"setting", setting_name(options.setting)}, {"mode", mode_name(options.mode)},
+          {"K", options.K}, {"episodes", options.episodes}, {"first_seed", options.first_seed},
+          {"optimizer", optimizer_name(options.online.optimizer)}, {"rows", rs}};
+}
+
+EvalReport run_eval(const EvalOptions& o) {
+  const TaskShape sh = task_shape(o.task);
+  MISO_CHECK(!o.methods.empty(), "eval: no methods given");
+  MISO_CHECK(o.K >= 1, "eval: K must be >= 1 (got ", o.K, ")");
+  MISO_CHECK(o.episodes >= 1, "eval: episodes must be >= 1 (got ", o.episodes, ")");
+  MISO_CHECK(std::isfinite(o.perturb_sigma) && o.perturb_sigma >= 0, "eval: perturbation sigma must be >= 0");
+  validate(o.online, sh.nu);
+  validate(o.oracle, sh.nu);
+  MethodFactory factory(o);
+  std::vector<Method> methods;
+  for (const auto& name : o.methods) methods.push_back(factory.make(name));
+  EvalReport rep;
+  rep.options = o;
+  rep.rows = o.setting == Setting::OneOff ? eval_one_off(o, methods, sh) : eval_sequential(o, methods, sh);
+  return rep;
+}
+
+}  // namespace miso

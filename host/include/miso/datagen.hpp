@@ -1,0 +1,36 @@
+// Data generation (spec/reference.md §5): pass 1 runs closed-loop warm-start episodes with the
+// online optimizer and logs every step's problem and warm start; pass 2 re-solves each logged
+// instance with the oracle optimizer from the same warm start. The result is a dataset file
+// (host/io/dataset.hpp). Work goes in chunks of episodes; after each chunk the partial dataset is
+// saved atomically, so an interrupted run resumes from its last chunk with nothing lost or repeated.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "miso/options.hpp"
+
+namespace miso {
+
+struct DatagenOptions {
+  std::string task = "cartpole";
+  std::uint64_t seed_begin = 0, seed_end = 0;  //!< episodes with seeds [seed_begin, seed_end)
+  int steps = 0;                               //!< per episode; 0: default_episode_steps(task)
+  SolverOptions online;                        //!< pass 1 (closed loop)
+  SolverOptions oracle;                        //!< pass 2 (relabelling)
+  std::string out;                             //!< dataset path; OUT.partial(.json) while running
+  int chunk_episodes = 16;                     //!< episodes between checkpoints
+  int stop_after_chunks = 0;                   //!< > 0: stop (as if interrupted) after this many chunks
+  bool progress = true;
+};
+
+//! Paper defaults for a task: its optimizer at the online and oracle presets.
+DatagenOptions default_datagen_options(const std::string& task);
+
+//! Runs (or resumes) data generation; returns true when the dataset at `out` is complete.
+bool run_datagen(const DatagenOptions& options);
+
+//! Concatenates shard files (same task, disjoint episode seeds) into `out`, ordered by seed.
+void merge_datasets(const std::vector<std::string>& shards, const std::string& out);
+
+}  // namespace miso

@@ -1,0 +1,77 @@
+// `miso datagen` (closed-loop warm-start pass, then oracle relabelling) and `miso datagen merge`.
+#include <cstdio>
+#include <iostream>
+
+#include "command_registry.hpp"
+#include "miso/datagen.hpp"
+#include "miso/error.hpp"
+#include "solver_cli.hpp"
+
+namespace {
+
+struct DatagenFlags {
+  std::string task, out, seed_range;
+  int episodes = 0, steps = 0, chunk = 16;
+  std::vector<std::string> shards;
+  std::string merge_out;
+};
+
+// "A:B" -> [A, B)
+void parse_seed_range(const std::string& s, std::uint64_t* a, std::uint64_t* b) {
+  const auto colon = s.find(':');
+  MISO_CHECK(colon != std::string::npos, "--seed-range must be A:B (got '", s, "')");
+  try {
+    size_t used = 0;
+    *a = std::stoull(s.substr(0, colon), &used);
+    MISO_CHECK(used == colon, "--seed-range start is not a number: '", s, "'");
+    const std::string rest = s.substr(colon + 1);
+    *b = std::stoull(rest, &used);
+    MISO_CHECK(used == rest.size(), "--seed-range end is not a number: '", s, "'");
+  } catch (const std::logic_error&) {
+    throw miso::Error("--seed-range must be A:B with non-negative integers (got '" + s + "')");
+  }
+  MISO_CHECK(*b > *a, "--seed-range ", s, " is empty (need A < B)");
+}
+
+MISO_COMMAND(
+    "datagen",
+    "Generate a training dataset: closed-loop warm-start episodes with the online optimizer, then the oracle "
+    "re-solves every logged instance from the same warm start. Resumable: rerun the same command after an "
+    "interruption. Subcommand `merge` joins shards made with disjoint --seed-range.",
+    [](CLI::App& sub) {
+      auto f = std::make_shared<DatagenFlags>();
+      sub.add_option("--task", f->task, "toy | cartpole | reacher | driving");
+      sub.add_option("--episodes", f->episodes, "episodes with seeds 0..N-1 (or use --seed-range)");
+      sub.add_option("--seed-range", f->seed_range, "episode seeds A:B, i.e. A..B-1 (shards use disjoint ranges)");
+      sub.add_option("--steps", f->steps, "steps per episode (0: cartpole 50, reacher 250, driving 150, toy 5)");
+      sub.add_option("--chunk", f->chunk, "episodes between checkpoints")->capture_default_str();
+      sub.add_option("--out", f->out, "output dataset (.safetensors); OUT.partial* while running");
+      CLI::App* merge = sub.add_subcommand("merge", "Concatenate dataset shards (same task, disjoint seeds)");
+      merge->add_option("--out", f->merge_out, "merged dataset")->required();
+      merge->add_option("shards", f->shards, "shard files")->required();
+      return [f, merge]() {
+        if (merge->parsed()) {
+          miso::merge_datasets(f->shards, f->merge_out);
+          std::cout << "merged " << f->shards.size() << " shards into " << f->merge_out << "\n";
+          return 0;
+        }
+        MISO_CHECK(!f->task.empty(), "datagen: --task is required");
+        MISO_CHECK(!f->out.empty(), "datagen: --out is required");
+        miso::DatagenOptions o = miso::default_datagen_options(f->task);
+        MISO_CHECK(f->seed_range.empty() != (f->episodes == 0), "datagen: give exactly one of --episodes and --seed-range");
+        if (!f->seed_range.empty()) parse_seed_range(f->seed_range, &o.seed_begin, &o.seed_end);
+        else {
+          MISO_CHECK(f->episodes > 0, "--episodes must be > 0");
+          o.seed_begin = 0;
+          o.seed_end = static_cast<std::uint64_t>(f->episodes);
+        }
+        o.steps = f->steps;
+        o.chunk_episodes = f->chunk;
+        o.out = f->out;
+        miso::run_datagen(o);
+        std::cout << "wrote " << f->out << "\n";
+        return 0;
+      };
+    });
+
+}  // namespace

@@ -1,0 +1,138 @@
+// `miso demo`: the README's main job. Warm start vs MISO on the driving task with the bundled
+// models: the one-off table, and a picture of a scene right after an abrupt reference change.
+#include <algorithm>
+#include <cstdio>
+#include <iostream>
+#include <sys/stat.h>
+
+#include "command_registry.hpp"
+#include "miso/error.hpp"
+#include "miso/evaluate.hpp"
+#include "miso/nn/model.hpp"
+#include "miso/nn/predictor.hpp"
+#include "miso/problem_file.hpp"
+#include "miso/sequential.hpp"
+#include "miso/solve.hpp"
+#include "miso/warm_start.hpp"
+#include "plot/svg.hpp"
+
+namespace miso::tools {
+void print_eval_table(const EvalReport& r, std::FILE* out);
+}
+
+namespace {
+
+struct DemoFlags {
+  std::string models, out_dir = "miso_demo";
+  int episodes = 4, K = 32;
+};
+
+// The instance of a warm-start episode where the warm start's cost jumps most: an abrupt event.
+struct Scene {
+  std::vector<float> x0, ref, ws_u, ws_x;
+  std::uint32_t id = 0;
+};
+
+Scene find_abrupt_scene(std::uint64_t seed, const miso::SolverOptions& online) {
+  miso::SequentialOptions so;
+  so.task = "driving";
+  so.episodes = 1;
+  so.first_seed = seed;
+  so.solver = online;
+  Scene best;
+  double best_jump = -1, prev = 0;
+  so.on_step = [&](const miso::StepInput& s, const miso::SolveResult<float>& r) {
+    const double c = r.selected_cost(0), jump = s.step > 0 ? c - prev : 0;
+    prev = c;
+    if (jump > best_jump) {
+      best_jump = jump;
+      best.x0.assign(s.x0, s.x0 + 5);
+      best.ref.assign(s.reference, s.reference + 41 * 5);
+      best.ws_u.assign(s.ws_controls, s.ws_controls + 80);
+      best.ws_x.assign(s.ws_states, s.ws_states + 41 * 5);
+      best.id = miso::step_stream_id(seed, s.step);
+    }
+  };
+  miso::run_sequential(so);
+  return best;
+}
+
+miso::plot::Series path(const std::string& name, const float* states /*(41,5)*/, const std::string& color, bool dashed,
+                        bool markers = false) {
+  miso::plot::Series s;
+  s.name = name;
+  for (int t = 0; t <= 40; ++t) {
+    s.x.push_back(states[t * 5 + 0]);
+    s.y.push_back(states[t * 5 + 1]);
+  }
+  s.color = color;
+  s.dashed = dashed;
+  s.markers = markers;
+  return s;
+}
+
+void scene_picture(const std::string& models, int K, const miso::SolverOptions& online, const std::string& svg) {
+  const Scene sc = find_abrupt_scene(1000000, online);
+  const auto model = miso::nn::load_model(miso::model_path(models, "driving", "miso-wta", K));
+  const auto cands = miso::nn::predict_candidates(model, sc.x0.data(), sc.ref.data(), sc.ws_u.data(), sc.ws_x.data(), 1);
+  miso::ProblemBatch<float> pb;
+  pb.task = "driving";
+  pb.B = 1;
+  pb.x0 = sc.x0;
+  pb.reference = sc.ref;
+  pb.ids = {sc.id};
+  const int k = model.candidates();
+  const auto all = miso::with_warm_start_candidate<float>(cands, 1, k, sc.ws_u, 40, 2);
+  const auto r = miso::solve<float>(pb, all.data(), k + 1, online, miso::Mode::Multiple);
+  miso::plot::LineChart c;
+  c.title = "driving: after an abrupt reference change (MISO* = warm start + " + std::to_string(k) + " predictions)";
+  c.xlabel = "x (m)";
+  c.ylabel = "y (m)";
+  c.equal_aspect = true;
+  for (int i = 1; i <= k; ++i) {
+    auto s = path(i == 1 ? "MISO candidates (refined)" : "", r.states.data() + i * 41 * 5, "#c7d7ee", false);
+    if (i > 1) s.name.clear();
+    c.series.push_back(s);
+  }
+  c.series.push_back(path("reference", sc.ref.data(), "#000000", true));
+  c.series.push_back(path("warm start (refined)", r.states.data(), "#d62728", false));
+  c.series.push_back(path("MISO* selected", r.selected_states(0), "#1f77b4", false, true));
+  miso::plot::write_chart(svg, c);
+  std::printf("scene: warm start J = %.4g, MISO* J = %.4g (candidate %d selected)\n", double(r.cost[0]),
+              double(r.selected_cost(0)), r.selected[0]);
+}
+
+MISO_COMMAND("demo",
+             "The main job on the bundled models: warm start vs MISO on the driving task (one-off, iLQR), the "
+             "table on stdout and pictures in --out-dir.",
+             [](CLI::App& sub) {
+               auto f = std::make_shared<DemoFlags>();
+               sub.add_option("--models", f->models, "model directory (default: the bundled models)");
+               sub.add_option("--out-dir", f->out_dir, "where the pictures go")->capture_default_str();
+               sub.add_option("--episodes", f->episodes, "test episodes (150 steps each)")->capture_default_str();
+               sub.add_option("--K", f->K, "candidates")->capture_default_str();
+               return [f]() {
+                 const std::string models = f->models.empty() ? std::string(MISO_BUNDLED_MODELS_DIR) : f->models;
+                 ::mkdir(f->out_dir.c_str(), 0755);
+                 miso::EvalOptions o;
+                 o.task = "driving";
+                 o.setting = miso::Setting::OneOff;
+                 o.mode = miso::Mode::Multiple;
+                 o.methods = {"warm-start", "warm-start-perturb", "miso-wta", "miso-wta-star"};
+                 o.K = f->K;
+                 o.models_dir = models;
+                 o.episodes = f->episodes;
+                 o.online = miso::online_preset("driving", miso::Optimizer::Ilqr);
+                 o.oracle = miso::oracle_preset("driving", miso::Optimizer::Ilqr);
+                 o.progress = false;
+                 const auto rep = miso::run_eval(o);
+                 miso::tools::print_eval_table(rep, stdout);
+                 miso::write_json_file(f->out_dir + "/driving_one_off.json", rep.to_json());
+                 const std::string scene = f->out_dir + "/driving_scene.svg";
+                 scene_picture(models, f->K, o.online, scene);
+                 std::printf("pictures: %s (CSV beside it); table: %s/driving_one_off.json\n", scene.c_str(), f->out_dir.c_str());
+                 return 0;
+               };
+             });
+
+}  // namespace

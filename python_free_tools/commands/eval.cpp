@@ -1,0 +1,149 @@
+// `miso eval`: every initializer on a task, one-off or sequential, single or multiple optimizers;
+// a table on stdout, JSON, and SVG pictures (argmin heatmap; cost vs K with --K-sweep).
+#include <cstdio>
+#include <iostream>
+
+#include "command_registry.hpp"
+#include "miso/error.hpp"
+#include "miso/evaluate.hpp"
+#include "miso/problem_file.hpp"
+#include "miso/tasks.hpp"
+#include "plot/svg.hpp"
+#include "solver_cli.hpp"
+
+namespace miso::tools {
+
+void print_eval_table(const EvalReport& r, std::FILE* out) {
+  std::fprintf(out, "%s, %s, %s optimizer%s (%s), K = %d, %d episodes\n", r.options.task.c_str(),
+               setting_name(r.options.setting).c_str(), mode_name(r.options.mode).c_str(),
+               r.options.mode == Mode::Multiple ? "s" : "", optimizer_name(r.options.online.optimizer).c_str(),
+               r.options.K, r.options.episodes);
+  std::fprintf(out, "  %-20s %5s %12s %10s %7s %14s\n", "method", "K", "mean cost", "+- SE", "n", "<= warm start");
+  for (const auto& row : r.rows)
+    std::fprintf(out, "  %-20s %5d %12.6g %10.3g %7d %13.1f%%\n", row.method.c_str(), row.K, row.mean, row.se, row.n,
+                 100.0 * row.share_not_worse_than_warm_start);
+}
+
+void write_argmin_heatmap(const EvalReport& r, const std::string& path) {
+  plot::Heatmap h;
+  h.title = r.options.task + ": how often each candidate is selected";
+  h.xlabel = "candidate index (MISO*: 0 is the warm start)";
+  size_t cols = 0;
+  for (const auto& row : r.rows) cols = std::max(cols, row.argmin_frequency.size());
+  for (size_t c = 0; c < cols; ++c) h.col_labels.push_back(std::to_string(c));
+  for (const auto& row : r.rows) {
+    if (row.argmin_frequency.size() < 2) continue;
+    h.row_labels.push_back(row.method);
+    auto v = row.argmin_frequency;
+    v.resize(cols, 0.0);
+    h.values.push_back(v);
+  }
+  plot::write_heatmap(path, h);
+}
+
+}  // namespace miso::tools
+
+namespace {
+
+struct EvalFlags {
+  std::string task, setting = "one-off", mode = "single", methods = "warm-start,miso-wta,miso-wta-star", models, json, svg;
+  int K = 32, episodes = 20, steps = 0;
+  std::vector<int> k_sweep;
+  unsigned long long first_seed = 1000000;
+  double sigma = 0.01;
+  miso::tools::SolverFlags solver;
+};
+
+std::vector<std::string> split(const std::string& s) {
+  std::vector<std::string> out;
+  size_t a = 0;
+  while (a <= s.size()) {
+    const size_t b = s.find(',', a);
+    const std::string t = s.substr(a, b == std::string::npos ? std::string::npos : b - a);
+    if (!t.empty()) out.push_back(t);
+    if (b == std::string::npos) break;
+    a = b + 1;
+  }
+  return out;
+}
+
+MISO_COMMAND(
+    "eval",
+    "Evaluate initializers: warm-start, warm-start-perturb, regression, regression-perturb, multi-output, ensemble, "
+    "miso-pd, miso-wta, miso-mix, miso-{pd,wta,mix}-star (the warm start added as candidate 0), oracle. Reports "
+    "mean +- SE of the optimizer's objective (one-off: over instances of warm-start test episodes; sequential: over "
+    "episodes), the share of instances not worse than the warm start, and how often each candidate was selected.",
+    [](CLI::App& sub) {
+      auto f = std::make_shared<EvalFlags>();
+      sub.add_option("--task", f->task, "toy | cartpole | reacher | driving")->required();
+      sub.add_option("--setting", f->setting, "one-off | sequential")->capture_default_str();
+      sub.add_option("--mode", f->mode, "single | multiple")->capture_default_str();
+      sub.add_option("--methods", f->methods, "comma-separated methods")->capture_default_str();
+      sub.add_option("--K", f->K, "candidates per method")->capture_default_str();
+      sub.add_option("--K-sweep", f->k_sweep, "evaluate at each K (comma separated) and plot cost vs K")->delimiter(',');
+      sub.add_option("--models", f->models, "model directory (<dir>/<task>/<method>[-K<K>].safetensors); default: the bundled models");
+      sub.add_option("--episodes", f->episodes, "test episodes")->capture_default_str();
+      sub.add_option("--episode-seed", f->first_seed, "seed of the first test episode (training data uses lower seeds)")->capture_default_str();
+      sub.add_option("--steps", f->steps, "steps per episode (0: the task's default)");
+      sub.add_option("--perturb-sigma", f->sigma, "std of the perturbation baselines' noise")->capture_default_str();
+      sub.add_option("--json", f->json, "write the report here");
+      sub.add_option("--svg", f->svg, "write pictures here (argmin heatmap; with --K-sweep the cost-vs-K chart, heatmap beside)");
+      miso::tools::add_solver_flags(sub, f->solver);
+      return [f]() {
+        miso::EvalOptions o;
+        o.task = f->task;
+        o.setting = miso::parse_setting(f->setting);
+        o.mode = miso::parse_mode(f->mode);
+        o.methods = split(f->methods);
+        o.models_dir = f->models.empty() ? std::string(MISO_BUNDLED_MODELS_DIR) : f->models;
+        o.episodes = f->episodes;
+        o.first_seed = f->first_seed;
+        o.steps = f->steps;
+        o.perturb_sigma = f->sigma;
+        o.seed = f->solver.seed;
+        o.online = miso::tools::make_solver_options(f->solver, f->task);
+        auto oracle_flags = f->solver;
+        oracle_flags.preset = "oracle";
+        oracle_flags.iters = oracle_flags.linesearch = oracle_flags.samples = -1;
+        o.oracle = miso::tools::make_solver_options(oracle_flags, f->task);
+        std::vector<int> ks = f->k_sweep.empty() ? std::vector<int>{f->K} : f->k_sweep;
+        nlohmann::json all = nlohmann::json::array();
+        std::vector<miso::EvalReport> reports;
+        for (int K : ks) {
+          o.K = K;
+          reports.push_back(miso::run_eval(o));
+          miso::tools::print_eval_table(reports.back(), stdout);
+          all.push_back(reports.back().to_json());
+        }
+        if (!f->json.empty()) miso::write_json_file(f->json, ks.size() == 1 ? all[0] : nlohmann::json{{"sweep", all}});
+        if (!f->svg.empty()) {
+          if (ks.size() == 1) {
+            miso::tools::write_argmin_heatmap(reports[0], f->svg);
+          } else {
+            miso::plot::LineChart c;
+            c.title = f->task + " (" + f->setting + ", " + f->mode + "): mean cost vs K";
+            c.xlabel = "K (number of initial solutions)";
+            c.ylabel = "mean cost J (+- SE)";
+            c.log_x = true;
+            for (size_t m = 0; m < o.methods.size(); ++m) {
+              miso::plot::Series s;
+              s.name = o.methods[m];
+              for (size_t i = 0; i < ks.size(); ++i) {
+                s.x.push_back(ks[i]);
+                s.y.push_back(reports[i].rows[m].mean);
+                s.err.push_back(reports[i].rows[m].se);
+              }
+              c.series.push_back(s);
+            }
+            miso::plot::write_chart(f->svg, c);
+            std::string heat = f->svg;
+            heat.insert(heat.size() - 4, "-argmin");
+            miso::tools::write_argmin_heatmap(reports.back(), heat);
+          }
+          std::cout << "pictures: " << f->svg << "\n";
+        }
+        return 0;
+      };
+    });
+
+}  // namespace

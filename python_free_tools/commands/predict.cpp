@@ -2,17 +2,33 @@
 // units), written as the same problems document with "candidates" filled in, so `miso solve` reads it.
 #include <chrono>
 #include <cstdio>
+#include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
 
 #include "command_registry.hpp"
+#include "host/io/safetensors.hpp"
 #include "miso/error.hpp"
 #include "miso/nn/model.hpp"
 #include "miso/nn/predictor.hpp"
-#include "miso/problem_file.hpp"
 #include "miso/tasks.hpp"
 
 namespace {
+
+using nlohmann::json;
+
+// Reads `rows` x `cols` numbers from j (a matrix, or a vector when rows == 1 and flat) into out.
+void read_rows(const json& j, int rows, int cols, const std::string& what, float* out) {
+  MISO_CHECK(j.is_array() && static_cast<int>(j.size()) == rows, what, ": expected ", rows, " rows");
+  for (int r = 0; r < rows; ++r) {
+    const json& row = j[r];
+    MISO_CHECK(row.is_array() && static_cast<int>(row.size()) == cols, what, "[", r, "]: expected ", cols, " numbers");
+    for (int c = 0; c < cols; ++c) {
+      MISO_CHECK(row[c].is_number(), what, "[", r, "][", c, "] is not a number");
+      out[r * cols + c] = row[c].get<float>();
+    }
+  }
+}
 
 struct PredictFlags {
   std::string model, problems, out;
@@ -22,7 +38,8 @@ std::function<int()> setup_predict(CLI::App& sub);
 
 MISO_COMMAND("predict",
              "Predict K initial solutions per problem with a trained model. IN: the `miso solve` problems JSON "
-             "(warm_start {controls, states} used as the network input; zeros when absent). OUT: the same document "
+             "{\"task\", \"problems\": [{\"state\", \"goal\" | \"reference\", \"warm_start\": {\"controls\", "
+             "\"states\"}}]} (the warm start is the network input; zeros when absent). OUT: the same document "
              "with \"candidates\": [K x H x NU] per problem, ready for `miso solve`.",
              setup_predict);
 
@@ -33,23 +50,49 @@ std::function<int()> setup_predict(CLI::App& sub) {
   sub.add_option("--out", f->out, "output problems JSON with candidates (written atomically)")->required();
   return [f]() {
     const miso::nn::Model model = miso::nn::load_model(f->model);
-    const miso::ProblemFile pf = miso::read_problem_file(f->problems);
-    MISO_CHECK(pf.problems.task == model.task, "the problems are for task '", pf.problems.task, "' but the model is for '",
-               model.task, "'");
+    std::ifstream in(f->problems);
+    MISO_CHECK(in.good(), "cannot open '", f->problems, "'");
+    json doc;
+    try {
+      doc = json::parse(in);
+    } catch (const std::exception& e) {
+      throw miso::Error("'" + f->problems + "': malformed JSON (" + e.what() + ")");
+    }
+    MISO_CHECK(doc.is_object() && doc.contains("task") && doc.contains("problems") && doc["problems"].is_array(), "'", f->problems,
+               "': expected {\"task\": T, \"problems\": [...]}");
+    const std::string task = doc["task"].get<std::string>();
+    MISO_CHECK(task == model.task, "the problems are for task '", task, "' but the model is for '", model.task, "'");
     const miso::TaskShape ts = miso::task_shape(model.task);
-    const int B = pf.problems.B, H = ts.horizon, NU = ts.nu, K = model.candidates();
-    const std::vector<float> x0(pf.problems.x0.begin(), pf.problems.x0.end()), ref(pf.problems.reference.begin(), pf.problems.reference.end()),
-        wsu(pf.ws_controls.begin(), pf.ws_controls.end()), wsx(pf.ws_states.begin(), pf.ws_states.end());
+    const int B = static_cast<int>(doc["problems"].size()), H = ts.horizon, NX = ts.nx, NU = ts.nu, K = model.candidates();
+    std::vector<float> x0(static_cast<size_t>(B) * NX), ref(static_cast<size_t>(B) * (H + 1) * NX, 0.f),
+        wsu(static_cast<size_t>(B) * H * NU, 0.f), wsx(static_cast<size_t>(B) * (H + 1) * NX, 0.f);
+    for (int b = 0; b < B; ++b) {
+      const json& p = doc["problems"][b];
+      const std::string at = "problems[" + std::to_string(b) + "]";
+      MISO_CHECK(p.contains("state"), at, ": 'state' is missing");
+      read_rows(json::array({p["state"]}), 1, NX, at + ".state", &x0[static_cast<size_t>(b) * NX]);
+      float* r = &ref[static_cast<size_t>(b) * (H + 1) * NX];
+      if (p.contains("reference")) {
+        read_rows(p["reference"], H + 1, NX, at + ".reference", r);
+      } else {
+        MISO_CHECK(p.contains("goal"), at, ": needs 'goal' or 'reference'");
+        read_rows(json::array({p["goal"]}), 1, NX, at + ".goal", r);
+        for (int t = 1; t <= H; ++t) std::copy(r, r + NX, r + t * NX);
+      }
+      if (p.contains("warm_start")) {
+        read_rows(p["warm_start"].at("controls"), H, NU, at + ".warm_start.controls", &wsu[static_cast<size_t>(b) * H * NU]);
+        read_rows(p["warm_start"].at("states"), H + 1, NX, at + ".warm_start.states", &wsx[static_cast<size_t>(b) * (H + 1) * NX]);
+      }
+    }
     const auto t0 = std::chrono::steady_clock::now();
     const std::vector<float> cand = miso::nn::predict_candidates(model, x0.data(), ref.data(), wsu.data(), wsx.data(), B);
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    nlohmann::json doc = miso::read_json_file(f->problems);
     for (int b = 0; b < B; ++b) {
-      nlohmann::json ks = nlohmann::json::array();
+      json ks = json::array();
       for (int k = 0; k < K; ++k) {
-        nlohmann::json seq = nlohmann::json::array();
+        json seq = json::array();
         for (int t = 0; t < H; ++t) {
-          nlohmann::json row = nlohmann::json::array();
+          json row = json::array();
           for (int d = 0; d < NU; ++d) row.push_back(cand[((static_cast<size_t>(b) * K + k) * H + t) * NU + d]);
           seq.push_back(row);
         }
@@ -57,7 +100,8 @@ std::function<int()> setup_predict(CLI::App& sub) {
       }
       doc["problems"][b]["candidates"] = ks;
     }
-    miso::write_json_file(f->out, doc);
+    const std::string text = doc.dump(1) + "\n";
+    miso::io::write_file_atomic(f->out, std::vector<uint8_t>(text.begin(), text.end()));
     std::printf("predicted %d x %d candidates (%s, task %s) in %.2f ms; wrote %s\n", B, K,
                 model.kind == miso::nn::ModelKind::Ensemble ? "ensemble" : "transformer", model.task.c_str(), ms, f->out.c_str());
     return 0;

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "host/nn/gradcheck.hpp"
@@ -60,6 +61,26 @@ TEST_P(LossGrad, MatchesCentralDifferences) {
   EXPECT_GT(r.state, 0.0);
   EXPECT_GT(r.ctrl, 0.0);
   if (c.kind == LossKind::Pd || c.kind == LossKind::Mix) EXPECT_LT(r.pd, 0.0);
+  if (c.kind == LossKind::Wta) {
+    // Away from ties: per problem, the winner's L_w beats the runner-up by far more than the
+    // finite-difference step can change it (L_w[b, k] = the loss of candidate k alone).
+    with_task(c.task, [&](auto t) {
+      using Task = decltype(t);
+      constexpr int T = Task::H, NU = Task::NU, NX = Task::NX;
+      for (int b = 0; b < B; ++b) {
+        std::vector<double> lw;
+        for (int k = 0; k < K; ++k) {
+          std::vector<double> uk(T * NU);
+          for (int i = 0; i < T; ++i)
+            for (int d = 0; d < NU; ++d) uk[i * NU + d] = u[((static_cast<size_t>(b) * T + i) * K + k) * NU + d];
+          lw.push_back(miso_loss<double>(c.task, LossKind::None, w, uk.data(), us.data() + b * T * NU, xs.data() + b * (T + 1) * NX, 1,
+                                         1, nullptr).total);
+        }
+        std::sort(lw.begin(), lw.end());
+        EXPECT_GT(lw[1] - lw[0], 1e-4 * lw[1]) << "problem " << b << " is near a tie";
+      }
+    });
+  }
   auto f = [&]() { return miso_loss<double>(c.task, c.kind, w, u.data(), us.data(), xs.data(), B, K, nullptr).total; };
   const auto num = test::numeric_gradient(f, u);
   const double e = test::max_rel_error(du, num);

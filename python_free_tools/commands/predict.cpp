@@ -17,7 +17,16 @@ namespace {
 
 using nlohmann::json;
 
-// Reads `rows` x `cols` numbers from j (a matrix, or a vector when rows == 1 and flat) into out.
+// Reads `n` numbers from the array j into out.
+void read_vec(const json& j, int n, const std::string& what, float* out) {
+  MISO_CHECK(j.is_array() && static_cast<int>(j.size()) == n, what, ": expected ", n, " numbers");
+  for (int c = 0; c < n; ++c) {
+    MISO_CHECK(j[c].is_number(), what, "[", c, "] is not a number");
+    out[c] = j[c].get<float>();
+  }
+}
+
+// Reads a `rows` x `cols` matrix from j into out.
 void read_rows(const json& j, int rows, int cols, const std::string& what, float* out) {
   MISO_CHECK(j.is_array() && static_cast<int>(j.size()) == rows, what, ": expected ", rows, " rows");
   for (int r = 0; r < rows; ++r) {
@@ -70,13 +79,13 @@ std::function<int()> setup_predict(CLI::App& sub) {
       const json& p = doc["problems"][b];
       const std::string at = "problems[" + std::to_string(b) + "]";
       MISO_CHECK(p.contains("state"), at, ": 'state' is missing");
-      read_rows(json::array({p["state"]}), 1, NX, at + ".state", &x0[static_cast<size_t>(b) * NX]);
+      read_vec(p["state"], NX, at + ".state", &x0[static_cast<size_t>(b) * NX]);
       float* r = &ref[static_cast<size_t>(b) * (H + 1) * NX];
       if (p.contains("reference")) {
         read_rows(p["reference"], H + 1, NX, at + ".reference", r);
       } else {
         MISO_CHECK(p.contains("goal"), at, ": needs 'goal' or 'reference'");
-        read_rows(json::array({p["goal"]}), 1, NX, at + ".goal", r);
+        read_vec(p["goal"], NX, at + ".goal", r);
         for (int t = 1; t <= H; ++t) std::copy(r, r + NX, r + t * NX);
       }
       if (p.contains("warm_start")) {

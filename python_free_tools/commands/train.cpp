@@ -15,7 +15,7 @@ namespace {
 
 struct TrainFlags {
   std::string task, data, loss = "none", out, resume, checkpoint;
-  int K = 32, epochs = 125, batch = 1024, ensemble = 0, val_every = 5;
+  int K = 32, epochs = 125, batch = 1024, ensemble = 0, val_every = 5, stop_after = -1;
   int layers = -1, heads = -1, width = -1;
   double state_weight = NAN, ctrl_weight = NAN, pd_weight = NAN, lr = NAN, dropout = NAN, weight_decay = 1e-4, clip = 2.0;
   double val_fraction = 0.2;
@@ -70,6 +70,7 @@ MISO_COMMAND(
       sub.add_option("--dropout", f->dropout, "dropout (default: the task's)");
       sub.add_option("--checkpoint", f->checkpoint, "checkpoint file (default OUT.ckpt.safetensors)");
       sub.add_option("--resume", f->resume, "continue from this checkpoint");
+      sub.add_option("--stop-after-epochs", f->stop_after, "stop after this many epochs of this call, as if interrupted (for tests)");
       sub.add_flag("--quiet", f->quiet, "no progress lines");
       return [f]() {
         using namespace miso::nn;
@@ -104,6 +105,7 @@ MISO_COMMAND(
         o.best_out = f->out;
         o.checkpoint = f->checkpoint.empty() ? default_checkpoint(f->out) : f->checkpoint;
         o.resume = f->resume;
+        o.stop_after_epochs = f->stop_after;
         if (!f->quiet)
           o.progress = [](const EpochReport& r) {
             std::printf("epoch %d/%d  %.0f samples/s  train %.5g", r.epoch, r.epochs, r.samples_per_s, r.train_loss);

@@ -6,3 +6,7 @@ miso_add_test(nn_losses_test ${CMAKE_CURRENT_LIST_DIR}/losses_test.cpp)
 miso_add_test(nn_trainer_test ${CMAKE_CURRENT_LIST_DIR}/trainer_test.cpp)
 miso_add_test(nn_toy_test ${CMAKE_CURRENT_LIST_DIR}/toy_test.cpp)
 miso_add_test(nn_predictor_test ${CMAKE_CURRENT_LIST_DIR}/predictor_test.cpp)
+# The commands, run as the built `miso` binary.
+miso_add_test(nn_cli_test ${CMAKE_CURRENT_LIST_DIR}/cli_test.cpp)
+target_compile_definitions(nn_cli_test PRIVATE MISO_BIN="$<TARGET_FILE:miso>")
+add_dependencies(nn_cli_test miso)

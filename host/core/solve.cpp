@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "host/core/solve_task.hpp"
+#include "miso/backend.hpp"
 #include "miso/error.hpp"
 #include "miso/tasks.hpp"
 
@@ -54,7 +55,12 @@ SolveResult<S> solve(const ProblemBatch<S>& pb, const S* candidates, int K, cons
   MISO_CHECK(selection.kind != Selection<S>::Kind::Custom || static_cast<bool>(selection.score),
              "custom selection needs a score function");
   MISO_CHECK(std::isfinite(selection.beta) && selection.beta >= 0, "selection beta must be finite and >= 0");
-  MISO_CHECK(backend == Backend::Cpu, "the CUDA backend is not available in this build of miso (use backend cpu)");
+  if (backend == Backend::Cuda) {  // registered from above by miso::cuda::register_backend() (miso/backend.hpp)
+    const CudaSolveFn<S> cuda_solve = registered_cuda_solve<S>();
+    MISO_CHECK(cuda_solve != nullptr, "the CUDA backend is not registered: build miso with CUDA and call "
+               "miso::cuda::register_backend() first (or use backend cpu)");
+    return cuda_solve(pb, candidates, K, options, mode, selection);
+  }
   return with_task(pb.task, [&](auto t) {
     using T = decltype(t);
     return host::solve_task<T, S>(typename T::Params{}, pb, candidates, K, options, mode, selection);

@@ -1,0 +1,219 @@
+// First-order box-DDP for one candidate on the device, one thread: a line-for-line port of
+// host/solvers/boxddp.hpp (the reference; tests/cuda/solvers_test.cpp compares the two on sampled
+// problems). Plain fixed-size arrays in registers/local memory instead of Eigen. nvcc only.
+#pragma once
+
+#include "cuda/solvers/device_common.cuh"
+#include "cuda/solvers/device_options.h"
+
+namespace miso::cuda::dev {
+
+template <class S, int N>
+MISO_DEV void eclamp(S* v, const S* lo, const S* hi) {
+#pragma unroll
+  for (int i = 0; i < N; ++i) {
+    if (v[i] < lo[i]) v[i] = lo[i];
+    if (v[i] > hi[i]) v[i] = hi[i];
+  }
+}
+
+//! Hf^-1 Bm (N,C): reciprocal for N = 1 as the reference, elimination otherwise.
+template <int N, int C, class S>
+MISO_DEV void qp_solve(const S* Hf, const S* Bm, S* X) {
+  if constexpr (N == 1) {
+    const S inv = S(1) / Hf[0];
+#pragma unroll
+    for (int j = 0; j < C; ++j) X[j] = inv * Bm[j];
+  } else {
+    S M[N * N], R[N * C];
+    for (int i = 0; i < N * N; ++i) M[i] = Hf[i];
+    for (int i = 0; i < N * C; ++i) R[i] = Bm[i];
+    lu_solve<N, C, S>(M, R, X);
+  }
+}
+
+template <class S, int N>
+struct BoxQp {
+  S k[N];
+  S Hf[N * N];
+  bool is_free[N];
+};
+
+template <class S, int N>
+MISO_DEV S qp_obj(const S* H, const S* q, const S* v) {
+  S Hv[N];
+  mv<N, N, S>(H, v, Hv);
+  S a = S(0), b = S(0);
+#pragma unroll
+  for (int i = 0; i < N; ++i) a += v[i] * Hv[i];
+#pragma unroll
+  for (int i = 0; i < N; ++i) b += q[i] * v[i];
+  return S(0.5) * a + b;
+}
+
+//! Projected Newton box QP (boxddp_detail::pnqp).
+template <class S, int N>
+MISO_DEV void pnqp(const S* H, const S* q, const S* lo, const S* hi, const S* k_init, int n_iter, BoxQp<S, N>& r) {
+  const S kGamma = S(0.1), kDecay = S(0.1), kReg = S(1e-11), kStepTol = S(1e-4);
+  constexpr int kArmijoTrials = 10;
+#pragma unroll
+  for (int i = 0; i < N; ++i) r.k[i] = k_init[i];
+  eclamp<S, N>(r.k, lo, hi);
+  for (int it = 0; it < n_iter; ++it) {
+    S g[N], gf[N];
+    mv<N, N, S>(H, r.k, g);
+#pragma unroll
+    for (int i = 0; i < N; ++i) g[i] += q[i];
+#pragma unroll
+    for (int i = 0; i < N; ++i) {
+      r.is_free[i] = !((r.k[i] == lo[i] && g[i] > 0) || (r.k[i] == hi[i] && g[i] < 0));
+      gf[i] = r.is_free[i] ? g[i] : S(0);
+    }
+#pragma unroll
+    for (int i = 0; i < N; ++i)
+#pragma unroll
+      for (int j = 0; j < N; ++j) r.Hf[i * N + j] = (r.is_free[i] && r.is_free[j]) ? H[i * N + j] : S(0);
+#pragma unroll
+    for (int i = 0; i < N; ++i) r.Hf[i * N + i] += kReg;
+    S dk[N];
+    qp_solve<N, 1, S>(r.Hf, gf, dk);
+    S n2 = S(0);
+#pragma unroll
+    for (int i = 0; i < N; ++i) { dk[i] = -dk[i]; n2 += dk[i] * dk[i]; }
+    if (!(km::sqrt(n2) >= kStepTol)) return;
+    S alpha = S(1), armijo = kGamma;
+    S k_trial[N];
+#pragma unroll
+    for (int i = 0; i < N; ++i) k_trial[i] = r.k[i];
+    const S obj_k = qp_obj<S, N>(H, q, r.k);
+    for (int count = 0; armijo <= kGamma && count < kArmijoTrials; ++count) {
+#pragma unroll
+      for (int i = 0; i < N; ++i) k_trial[i] = r.k[i] + alpha * dk[i];
+      eclamp<S, N>(k_trial, lo, hi);
+      S gd = S(0);
+#pragma unroll
+      for (int i = 0; i < N; ++i) gd += g[i] * (r.k[i] - k_trial[i]);
+      armijo = (obj_k - qp_obj<S, N>(H, q, k_trial)) / gd;
+      if (armijo <= kGamma) alpha *= kDecay;
+    }
+#pragma unroll
+    for (int i = 0; i < N; ++i) r.k[i] = k_trial[i];
+  }
+}
+
+//! boxddp_solve on the device: u (H,NU) initial guess in, best iterate out; x ((H+1),NX) out.
+template <class Task, class S>
+MISO_DEV int boxddp_solve(const typename Task::Params& p, const BoxDdpOpt& opt, const Deadline& deadline, const S* x0,
+                          const S* ref, S* u, S* x, S* cost) {
+  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
+  S lb[NU], ub[NU];
+  Task::template control_bounds<S>(p, lb, ub);
+  *cost = rollout<Task, S>(p, x0, ref, u, u, x);
+
+  S xs[(H + 1) * NX], us[H * NU], xn[(H + 1) * NX], un[H * NU];
+  for (int i = 0; i < (H + 1) * NX; ++i) xs[i] = x[i];
+  for (int i = 0; i < H * NU; ++i) us[i] = u[i];
+  S J = *cost;
+  S A[H * NX * NX], Bm[H * NX * NU], Kg[H * NU * NX], kg[H * NU];
+
+  auto forward = [&](S alpha) {
+    for (int i = 0; i < NX; ++i) xn[i] = x0[i];
+    S dx[NX];
+    for (int i = 0; i < NX; ++i) dx[i] = S(0);
+    S Jn = S(0);
+    for (int t = 0; t < H; ++t) {
+      S ut[NU];
+      mv<NU, NX, S>(Kg + t * NU * NX, dx, ut);
+      for (int j = 0; j < NU; ++j) ut[j] = (ut[j] + us[t * NU + j]) + alpha * kg[t * NU + j];
+      eclamp<S, NU>(ut, lb, ub);
+      Task::template step<S>(p, xn + t * NX, ut, xn + (t + 1) * NX, un + t * NU);
+      Jn += Task::template stage_cost<S>(p, t, xn + t * NX, un + t * NU, ref + t * NX);
+      for (int i = 0; i < NX; ++i) dx[i] = xn[(t + 1) * NX + i] - xs[(t + 1) * NX + i];
+    }
+    return Jn + Task::template terminal_cost<S>(p, xn + H * NX, ref + H * NX);
+  };
+
+  int it = 0, n_not_improved = 0;
+  while (it < opt.iterations) {
+    ++it;
+    for (int t = 0; t < H; ++t)
+      Task::template linearize<S>(p, xs + t * NX, us + t * NU, A + t * NX * NX, Bm + t * NX * NU);
+
+    S V[NX * NX], v[NX], k_next[NU];
+    Task::template terminal_cost_derivatives<S>(p, xs + H * NX, ref + H * NX, v, V);
+    for (int j = 0; j < NU; ++j) k_next[j] = S(0);
+    for (int t = H - 1; t >= 0; --t) {
+      S lx[NX], lu[NU], lxx[NX * NX], luu[NU * NU], lux[NU * NX];
+      Task::template stage_cost_derivatives<S>(p, t, xs + t * NX, us + t * NU, ref + t * NX, lx, lu, lxx, luu, lux);
+      const S* At = A + t * NX * NX;
+      const S* Bt = Bm + t * NX * NU;
+      S AtV[NX * NX], BtV[NU * NX], Qxx[NX * NX], Qux[NU * NX], Quu[NU * NU], qx[NX], qu[NU];
+      mtm<NX, NX, NX, S>(At, V, AtV);
+      mtm<NU, NX, NX, S>(Bt, V, BtV);
+      mm<NX, NX, NX, S>(AtV, At, Qxx);
+      mm<NU, NX, NX, S>(BtV, At, Qux);
+      mm<NU, NX, NU, S>(BtV, Bt, Quu);
+      mtv<NX, NX, S>(At, v, qx);
+      mtv<NX, NU, S>(Bt, v, qu);
+      for (int i = 0; i < NX * NX; ++i) Qxx[i] = lxx[i] + Qxx[i];
+      for (int i = 0; i < NU * NX; ++i) Qux[i] = lux[i] + Qux[i];
+      for (int i = 0; i < NU * NU; ++i) Quu[i] = luu[i] + Quu[i];
+      for (int i = 0; i < NX; ++i) qx[i] = lx[i] + qx[i];
+      for (int j = 0; j < NU; ++j) qu[j] = lu[j] + qu[j];
+
+      S lo[NU], hi[NU];
+      for (int j = 0; j < NU; ++j) { lo[j] = lb[j] - us[t * NU + j]; hi[j] = ub[j] - us[t * NU + j]; }
+      BoxQp<S, NU> qp;
+      pnqp<S, NU>(Quu, qu, lo, hi, k_next, opt.pnqp_iter, qp);
+      S Qux_free[NU * NX];
+      for (int j = 0; j < NU; ++j)
+        for (int i = 0; i < NX; ++i) Qux_free[j * NX + i] = qp.is_free[j] ? Qux[j * NX + i] : S(0);
+      S* Kt = Kg + t * NU * NX;
+      qp_solve<NU, NX, S>(qp.Hf, Qux_free, Kt);
+      for (int i = 0; i < NU * NX; ++i) Kt[i] = -Kt[i];
+      for (int j = 0; j < NU; ++j) { kg[t * NU + j] = qp.k[j]; k_next[j] = qp.k[j]; }
+
+      // V = Qxx + Qxu K + K^T Qux + (K^T Quu) K;  v = qx + Qxu k + K^T qu + (K^T Quu) k.
+      S QxuK[NX * NX], KtQux[NX * NX], KtQuu[NX * NU], KtQuuK[NX * NX];
+      mtm<NX, NU, NX, S>(Qux, Kt, QxuK);
+      mtm<NX, NU, NX, S>(Kt, Qux, KtQux);
+      mtm<NX, NU, NU, S>(Kt, Quu, KtQuu);
+      mm<NX, NU, NX, S>(KtQuu, Kt, KtQuuK);
+      for (int i = 0; i < NX * NX; ++i) V[i] = ((Qxx[i] + QxuK[i]) + KtQux[i]) + KtQuuK[i];
+      S Qxuk[NX], Ktqu[NX], KtQuuk[NX];
+      mtv<NU, NX, S>(Qux, kg + t * NU, Qxuk);
+      mtv<NU, NX, S>(Kt, qu, Ktqu);
+      mv<NX, NU, S>(KtQuu, kg + t * NU, KtQuuk);
+      for (int i = 0; i < NX; ++i) v[i] = ((qx[i] + Qxuk[i]) + Ktqu[i]) + KtQuuk[i];
+    }
+
+    S alpha = S(1), Jn = S(0), full_du_norm = S(0);
+    for (int trial = 0; trial < opt.max_linesearch_iter;) {
+      Jn = forward(alpha);
+      if (trial == 0) {
+        S s2 = S(0);
+        for (int i = 0; i < H * NU; ++i) s2 += (us[i] - un[i]) * (us[i] - un[i]);
+        full_du_norm = km::sqrt(s2);
+      }
+      ++trial;
+      if (!(Jn > J)) break;
+      alpha *= S(opt.linesearch_decay);
+    }
+    for (int i = 0; i < (H + 1) * NX; ++i) xs[i] = xn[i];
+    for (int i = 0; i < H * NU; ++i) us[i] = un[i];
+    J = Jn;
+
+    ++n_not_improved;
+    if (Jn <= *cost + S(opt.best_cost_eps)) {
+      for (int i = 0; i < (H + 1) * NX; ++i) x[i] = xn[i];
+      for (int i = 0; i < H * NU; ++i) u[i] = un[i];
+      *cost = Jn;
+      n_not_improved = 0;
+    }
+    if (full_du_norm < S(opt.eps) || n_not_improved > opt.not_improved_lim) break;
+    if (deadline.passed()) break;
+  }
+  return it;
+}
+
+}  // namespace miso::cuda::dev

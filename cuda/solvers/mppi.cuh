@@ -1,0 +1,158 @@
+// MPPI for one candidate on the device: a port of host/solvers/mppi.hpp (the reference; the math
+// and the noise mapping are documented there). The noise comes from the same Philox mapping
+// (mppi_standard_normal), so CPU and GPU draw the same ε for the same seed. Nothing of size
+// samples x H x NU is stored: ε̃ is recomputed from the counter when the weighted sum is formed;
+// the sample scores S_k live in `total` (samples doubles per candidate, global memory).
+// Two versions: one thread per candidate, and one warp per candidate (lane l takes samples
+// l, l+32, ...; min, normalizer and the weighted noise sum are warp reductions). nvcc only.
+#pragma once
+
+#include "cuda/solvers/device_common.cuh"
+#include "cuda/solvers/device_options.h"
+#include "kernels/common/philox.hpp"
+
+namespace miso::cuda::dev {
+
+//! ε̃ of sample k at entry i = t*NU + j (post-clamp noise) for the nominal value ui.
+template <class Task, class S>
+MISO_DEV S mppi_noise(const MppiOpt& opt, uint32_t problem_id, uint32_t candidate, uint32_t update, int k, int i, S ui,
+                      const S* lb, const S* ub, S* v_out) {
+  constexpr int NU = Task::NU, H = Task::H;
+  const int t = i / NU, j = i % NU;
+  const uint32_t n = (static_cast<uint32_t>(k) * H + static_cast<uint32_t>(t)) * NU + static_cast<uint32_t>(j);
+  const double z = philox_normal(opt.seed, problem_id, candidate, update, n);
+  const S v = km::max_s(km::min_s(S(ui + S(opt.sigma[j] * z)), ub[j]), lb[j]);
+  if (v_out) *v_out = v;
+  return v - ui;
+}
+
+//! S_k = R(v_k) + λ Σ U ε̃ / σ² for sample k (the reference's `total[k]`).
+template <class Task, class S>
+MISO_DEV double mppi_sample_score(const typename Task::Params& p, const MppiOpt& opt, uint32_t problem_id,
+                                  uint32_t candidate, uint32_t update, int k, const S* x0, const S* ref, const S* u,
+                                  const S* lb, const S* ub, double stage0_zero) {
+  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
+  S v[H * NU], e[H * NU];
+  for (int i = 0; i < H * NU; ++i) e[i] = mppi_noise<Task, S>(opt, problem_id, candidate, update, k, i, u[i], lb, ub, &v[i]);
+  S xs[NX], xn[NX];
+  for (int i = 0; i < NX; ++i) xs[i] = x0[i];
+  double roll = 0;
+  for (int t = 0; t < H; ++t) {
+    S ua[NU];
+    Task::template step<S>(p, xs, v + t * NU, xn, ua);
+    const double c = static_cast<double>(Task::template stage_cost<S>(p, t, xs, ua, ref + t * NX));
+    roll += t == 0 ? c - stage0_zero : c;
+    for (int i = 0; i < NX; ++i) xs[i] = xn[i];
+  }
+  roll += static_cast<double>(Task::template terminal_cost<S>(p, xs, ref + H * NX));
+  double action = 0;
+  for (int i = 0; i < H * NU; ++i)
+    action += static_cast<double>(u[i]) * (opt.lambda * static_cast<double>(e[i]) * opt.inv_var[i % NU]);
+  return roll + action;
+}
+
+template <class Task, class S>
+MISO_DEV double mppi_stage0_zero(const typename Task::Params& p, const S* x0, const S* ref) {
+  S zero_u[Task::NU];
+  for (int j = 0; j < Task::NU; ++j) zero_u[j] = S(0);
+  return static_cast<double>(Task::template stage_cost<S>(p, 0, x0, zero_u, ref));
+}
+
+//! One thread: mppi_solve. total: (samples) scratch.
+template <class Task, class S>
+MISO_DEV int mppi_solve(const typename Task::Params& p, const MppiOpt& opt, const Deadline& deadline, uint32_t problem_id,
+                        uint32_t candidate, const S* x0, const S* ref, S* u, S* x, S* cost, double* total) {
+  constexpr int NU = Task::NU, H = Task::H;
+  const int K = opt.samples;
+  S lb[NU], ub[NU];
+  Task::template control_bounds<S>(p, lb, ub);
+  const double stage0_zero = mppi_stage0_zero<Task, S>(p, x0, ref);
+  int done = 0;
+  for (int it = 0; it < opt.updates; ++it) {
+    const uint32_t up = static_cast<uint32_t>(it);
+    for (int k = 0; k < K; ++k)
+      total[k] = mppi_sample_score<Task, S>(p, opt, problem_id, candidate, up, k, x0, ref, u, lb, ub, stage0_zero);
+    bool any_finite = false;
+    double beta = 0;
+    for (int k = 0; k < K; ++k)
+      if (km::isfinite(total[k]) && (!any_finite || total[k] < beta)) { beta = total[k]; any_finite = true; }
+    if (any_finite) {
+      const double factor = 1.0 / opt.lambda;
+      double eta = 0;
+      for (int k = 0; k < K; ++k) eta += km::isfinite(total[k]) ? km::exp(-factor * (total[k] - beta)) : 0.0;
+      const double inv_eta = 1.0 / eta;
+      double du[H * NU];
+      for (int i = 0; i < H * NU; ++i) du[i] = 0;
+      for (int k = 0; k < K; ++k) {
+        const double w = (km::isfinite(total[k]) ? km::exp(-factor * (total[k] - beta)) : 0.0) * inv_eta;
+        for (int i = 0; i < H * NU; ++i)
+          du[i] += w * static_cast<double>(mppi_noise<Task, S>(opt, problem_id, candidate, up, k, i, u[i], lb, ub, nullptr));
+      }
+      for (int i = 0; i < H * NU; ++i) u[i] = S(static_cast<double>(u[i]) + du[i]);
+    }
+    ++done;
+    if (deadline.passed()) break;
+  }
+  S u_applied[H * NU];
+  *cost = rollout<Task, S>(p, x0, ref, u, u_applied, x);
+  return done;
+}
+
+MISO_DEV double warp_min(double v) {
+#pragma unroll
+  for (int o = 16; o > 0; o >>= 1) v = fmin(v, __shfl_xor_sync(0xffffffffu, v, o));
+  return v;
+}
+MISO_DEV double warp_sum(double v) {
+#pragma unroll
+  for (int o = 16; o > 0; o >>= 1) v += __shfl_xor_sync(0xffffffffu, v, o);
+  return v;
+}
+
+//! One warp (all 32 lanes call this with the same arguments): every lane ends with the same u;
+//! lane 0's x/cost are the result (all lanes compute them). total: (samples) scratch; lane l
+//! writes and reads only its own entries, so no barrier is needed.
+template <class Task, class S>
+MISO_DEV int mppi_solve_warp(const typename Task::Params& p, const MppiOpt& opt, const Deadline& deadline,
+                             uint32_t problem_id, uint32_t candidate, const S* x0, const S* ref, S* u, S* x, S* cost,
+                             double* total, int lane) {
+  constexpr int NU = Task::NU, H = Task::H;
+  const int K = opt.samples;
+  const double inf = __longlong_as_double(0x7ff0000000000000LL);
+  S lb[NU], ub[NU];
+  Task::template control_bounds<S>(p, lb, ub);
+  const double stage0_zero = mppi_stage0_zero<Task, S>(p, x0, ref);
+  int done = 0;
+  for (int it = 0; it < opt.updates; ++it) {
+    const uint32_t up = static_cast<uint32_t>(it);
+    double my_min = inf;
+    for (int k = lane; k < K; k += 32) {
+      total[k] = mppi_sample_score<Task, S>(p, opt, problem_id, candidate, up, k, x0, ref, u, lb, ub, stage0_zero);
+      if (km::isfinite(total[k])) my_min = fmin(my_min, total[k]);
+    }
+    const double beta = warp_min(my_min);
+    if (beta < inf) {  // some sample is finite
+      const double factor = 1.0 / opt.lambda;
+      double my_eta = 0;
+      for (int k = lane; k < K; k += 32) my_eta += km::isfinite(total[k]) ? km::exp(-factor * (total[k] - beta)) : 0.0;
+      const double inv_eta = 1.0 / warp_sum(my_eta);
+      double du[H * NU];
+      for (int i = 0; i < H * NU; ++i) du[i] = 0;
+      for (int k = lane; k < K; k += 32) {
+        const double w = (km::isfinite(total[k]) ? km::exp(-factor * (total[k] - beta)) : 0.0) * inv_eta;
+        for (int i = 0; i < H * NU; ++i)
+          du[i] += w * static_cast<double>(mppi_noise<Task, S>(opt, problem_id, candidate, up, k, i, u[i], lb, ub, nullptr));
+      }
+      for (int i = 0; i < H * NU; ++i) u[i] = S(static_cast<double>(u[i]) + warp_sum(du[i]));
+    }
+    ++done;
+    // Every lane must take the same branch: lane 0 reads the clock for the warp.
+    const int stop = __shfl_sync(0xffffffffu, deadline.passed() ? 1 : 0, 0);
+    if (stop) break;
+  }
+  S u_applied[H * NU];
+  *cost = rollout<Task, S>(p, x0, ref, u, u_applied, x);
+  return done;
+}
+
+}  // namespace miso::cuda::dev

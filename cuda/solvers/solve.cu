@@ -1,0 +1,203 @@
+// Host side of the CUDA solve (cuda/solvers/solve.h): options -> POD, task dispatch, the reused
+// workspace (one device allocation carved into named arrays, grown only when (B, K, samples) grow),
+// upload / launch / download, and the registration behind Backend::Cuda (miso/backend.hpp).
+// Results must agree with host/core/solve_task.hpp to float tolerance (tests/cuda/solvers_test.cpp).
+#include "cuda/solvers/solve.h"
+
+#include <cmath>
+#include <limits>
+#include <mutex>
+#include <vector>
+
+#include "cuda/common/buffer.h"
+#include "cuda/common/check.h"
+#include "miso/backend.hpp"
+#include "miso/error.hpp"
+#include "miso/tasks.hpp"
+
+namespace miso::cuda {
+
+template <class Task, class S>
+void launch_solve_task(const SolveView<S>& v, const dev::Options& o, Mode mode, DeviceSelection sel, SolverImpl impl,
+                       cudaStream_t stream);  // cuda/solvers/solve_impl.cuh, instantiated per task
+
+const char* solver_impl_name(SolverImpl impl) {
+  return impl == SolverImpl::warp_per_candidate ? "warp_per_candidate" : "thread_per_candidate";
+}
+bool supports(Optimizer o, SolverImpl impl) {
+  return impl == SolverImpl::thread_per_candidate || o == Optimizer::Mppi;
+}
+SolverImpl default_impl(const SolverOptions& o, long long candidates) {
+  const bool warp = o.optimizer == Optimizer::Mppi && (o.mppi.samples >= 32 || candidates <= 4096);
+  return warp ? SolverImpl::warp_per_candidate : SolverImpl::thread_per_candidate;
+}
+
+dev::Options make_device_options(const SolverOptions& so, int nx, int nu, int horizon) {
+  validate(so, nx, nu);
+  MISO_CHECK(nx <= dev::kMaxDim && nu <= dev::kMaxDim, "CUDA solve: task sizes above ", dev::kMaxDim, " are not supported");
+  dev::Options o{};
+  o.optimizer = static_cast<int>(so.optimizer);
+  const auto& b = so.boxddp;
+  o.boxddp = {b.iterations, b.max_linesearch_iter, b.not_improved_lim, b.pnqp_iter, b.linesearch_decay, b.eps, b.best_cost_eps};
+  const auto& m = so.mppi;
+  MISO_CHECK(static_cast<std::uint64_t>(m.samples) * horizon * nu <= 0xFFFFFFFFull,
+             "mppi samples too large for the noise counter (", m.samples, ")");
+  o.mppi.updates = m.updates;
+  o.mppi.samples = m.samples;
+  for (int j = 0; j < nu; ++j) {
+    o.mppi.sigma[j] = m.noise_sigma.empty() ? 0.031622776601683791 : m.noise_sigma[j];  // host::kMppiDefaultSigma
+    o.mppi.inv_var[j] = o.mppi.sigma[j] > 0 ? 1.0 / (o.mppi.sigma[j] * o.mppi.sigma[j]) : 0.0;
+  }
+  o.mppi.lambda = m.lambda;
+  o.mppi.seed = m.seed;
+  const auto& il = so.ilqr;
+  MISO_CHECK(il.state_trust_region.empty() || static_cast<int>(il.state_trust_region.size()) == nx,
+             "ilqr state_trust_region needs ", nx, " entries (or none), got ", il.state_trust_region.size());
+  MISO_CHECK(il.input_trust_region.empty() || static_cast<int>(il.input_trust_region.size()) == nu,
+             "ilqr input_trust_region needs ", nu, " entries (or none), got ", il.input_trust_region.size());
+  o.ilqr.iterations = il.iterations;
+  for (int i = 0; i < nx; ++i) o.ilqr.q_tr[i] = il.state_trust_region.empty() ? 1.0 : il.state_trust_region[i];
+  for (int j = 0; j < nu; ++j) o.ilqr.r_tr[j] = il.input_trust_region.empty() ? 1.0 : il.input_trust_region[j];
+  o.wall_ns = so.wall_ms > 0 ? static_cast<std::uint64_t>(so.wall_ms * 1e6) : 0;
+  return o;
+}
+
+template <class S>
+void launch_solve(const std::string& task, const SolveView<S>& v, const dev::Options& o, Mode mode, DeviceSelection sel,
+                  SolverImpl impl, cudaStream_t stream) {
+  with_task(task, [&](auto t) { launch_solve_task<decltype(t), S>(v, o, mode, sel, impl, stream); });
+}
+
+namespace {
+
+//! Named arrays carved from one allocation (llm.c): sizes for (B, K, samples) of one task.
+template <class S>
+struct Layout {
+  size_t off[12] = {}, bytes = 0;
+  Layout(int B, int K, int samples, TaskShape sh) {
+    const size_t n = static_cast<size_t>(B) * K;
+    const size_t sz[12] = {B * sh.nx * sizeof(S), static_cast<size_t>(B) * (sh.horizon + 1) * sh.nx * sizeof(S),
+                           B * sizeof(std::uint32_t), n * sh.horizon * sh.nu * sizeof(S), n * sh.horizon * sh.nu * sizeof(S),
+                           n * (sh.horizon + 1) * sh.nx * sizeof(S), n * sizeof(S), n * sizeof(S), n * sizeof(int),
+                           n * sizeof(std::uint8_t), B * sizeof(int), n * samples * sizeof(double)};
+    for (int i = 0; i < 12; ++i) { off[i] = bytes; bytes += (sz[i] + 255) / 256 * 256; }
+  }
+  SolveView<S> view(unsigned char* base, int B, int K) const {
+    SolveView<S> v;
+    v.B = B; v.K = K;
+    v.x0 = reinterpret_cast<const S*>(base + off[0]);
+    v.ref = reinterpret_cast<const S*>(base + off[1]);
+    v.ids = reinterpret_cast<const std::uint32_t*>(base + off[2]);
+    v.candidates = reinterpret_cast<const S*>(base + off[3]);
+    v.u = reinterpret_cast<S*>(base + off[4]);
+    v.x = reinterpret_cast<S*>(base + off[5]);
+    v.cost = reinterpret_cast<S*>(base + off[6]);
+    v.initial_cost = reinterpret_cast<S*>(base + off[7]);
+    v.iterations = reinterpret_cast<int*>(base + off[8]);
+    v.diverged = reinterpret_cast<std::uint8_t*>(base + off[9]);
+    v.selected = reinterpret_cast<int*>(base + off[10]);
+    v.mppi_total = reinterpret_cast<double*>(base + off[11]);
+    return v;
+  }
+};
+
+//! The process's solve context: one stream and a workspace that only grows (guarded: one solve at a time).
+struct Context {
+  std::mutex mu;
+  Stream stream;
+  DeviceBuffer<unsigned char> mem;
+};
+Context& context() {
+  static Context* c = new Context;  // never destroyed: CUDA may be torn down before static destructors run
+  return *c;
+}
+
+template <class S>
+void up(const S* h, size_t n, const S* d, cudaStream_t s) {
+  if (n) MISO_CUDA_CHECK(cudaMemcpyAsync(const_cast<S*>(d), h, n * sizeof(S), cudaMemcpyHostToDevice, s));
+}
+template <class S>
+void down(S* h, size_t n, const S* d, cudaStream_t s) {
+  if (n) MISO_CUDA_CHECK(cudaMemcpyAsync(h, d, n * sizeof(S), cudaMemcpyDeviceToHost, s));
+}
+
+}  // namespace
+
+template <class S>
+SolveResult<S> solve(const ProblemBatch<S>& pb, const S* candidates, int K, const SolverOptions& options, Mode mode,
+                     const Selection<S>& selection, SolverImpl impl) {
+  MISO_CHECK(selection.kind != Selection<S>::Kind::Custom,
+             "CUDA backend: a custom selection function runs on the CPU only (use backend cpu, or MinCost / CostPlusViolation)");
+  MISO_CHECK(K >= 1 && candidates != nullptr, "CUDA solve: need K >= 1 candidates");
+  const TaskShape sh = task_shape(pb.task);
+  const dev::Options o = make_device_options(options, sh.nx, sh.nu, sh.horizon);
+  const int B = pb.B, H = sh.horizon, NX = sh.nx, NU = sh.nu;
+  const size_t n = static_cast<size_t>(B) * K;
+  const int samples = options.optimizer == Optimizer::Mppi ? options.mppi.samples : 0;
+  std::vector<std::uint32_t> ids = pb.ids;
+  if (ids.empty())
+    for (int b = 0; b < B; ++b) ids.push_back(static_cast<std::uint32_t>(b));
+  DeviceSelection sel;
+  sel.cost_plus_violation = selection.kind == Selection<S>::Kind::CostPlusViolation ? 1 : 0;
+  sel.beta = selection.beta;
+
+  SolveResult<S> r;
+  r.B = B; r.K = K; r.H = H; r.nx = NX; r.nu = NU;
+  r.controls.resize(n * H * NU);
+  r.states.resize(n * (H + 1) * NX);
+  r.cost.resize(n);
+  r.initial_cost.resize(n);
+  r.iterations.resize(n);
+  r.diverged.resize(n);
+  r.selected.resize(B);
+
+  Context& c = context();
+  std::lock_guard<std::mutex> lock(c.mu);
+  const Layout<S> L(B, K, samples, sh);
+  c.mem.reserve(L.bytes);
+  const SolveView<S> v = L.view(c.mem.data(), B, K);
+  cudaStream_t s = c.stream.get();
+  up(pb.x0.data(), pb.x0.size(), v.x0, s);
+  up(pb.reference.data(), pb.reference.size(), v.ref, s);
+  up(ids.data(), ids.size(), v.ids, s);
+  up(candidates, n * H * NU, v.candidates, s);
+  launch_solve<S>(pb.task, v, o, mode, sel, impl, s);
+  down(r.controls.data(), r.controls.size(), v.u, s);
+  down(r.states.data(), r.states.size(), v.x, s);
+  down(r.cost.data(), n, v.cost, s);
+  down(r.initial_cost.data(), n, v.initial_cost, s);
+  down(r.iterations.data(), n, v.iterations, s);
+  down(r.diverged.data(), n, v.diverged, s);
+  down(r.selected.data(), static_cast<size_t>(B), v.selected, s);
+  c.stream.sync();
+  for (int b = 0; b < B; ++b)
+    MISO_CHECK(r.selected[b] >= 0, "problem ", b, ": no candidate has a finite cost (every rollout diverged)");
+  return r;
+}
+
+template <class S>
+SolveResult<S> solve(const ProblemBatch<S>& pb, const S* candidates, int K, const SolverOptions& options, Mode mode,
+                     const Selection<S>& selection) {
+  return ::miso::cuda::solve<S>(pb, candidates, K, options, mode, selection, default_impl(options, static_cast<long long>(pb.B) * K));
+}
+
+namespace {
+template <class S>
+SolveResult<S> registered_solve(const ProblemBatch<S>& pb, const S* candidates, int K, const SolverOptions& o, Mode mode,
+                                const Selection<S>& sel) {
+  return ::miso::cuda::solve<S>(pb, candidates, K, o, mode, sel, default_impl(o, static_cast<long long>(pb.B) * K));
+}
+}  // namespace
+
+void register_backend() { register_cuda_solve(&registered_solve<float>, &registered_solve<double>); }
+
+#define MISO_CUDA_INSTANTIATE_SOLVE(S)                                                                              \
+  template void launch_solve<S>(const std::string&, const SolveView<S>&, const dev::Options&, Mode, DeviceSelection, \
+                                SolverImpl, cudaStream_t);                                                          \
+  template SolveResult<S> solve<S>(const ProblemBatch<S>&, const S*, int, const SolverOptions&, Mode,              \
+                                   const Selection<S>&, SolverImpl);                                                \
+  template SolveResult<S> solve<S>(const ProblemBatch<S>&, const S*, int, const SolverOptions&, Mode, const Selection<S>&);
+MISO_CUDA_INSTANTIATE_SOLVE(float)
+MISO_CUDA_INSTANTIATE_SOLVE(double)
+
+}  // namespace miso::cuda

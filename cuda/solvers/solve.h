@@ -1,0 +1,72 @@
+// The CUDA backend's solve: the same contract as miso::solve (host/include/miso/solve.hpp, whose
+// CPU driver host/core/solve_task.hpp is the reference), B x K candidates per launch. Two layers:
+// solve() takes host arrays like the CPU API (it owns a workspace sized once per (B, K, samples)
+// and reused), launch_solve() runs on device arrays only, so a caller can feed it from the fused
+// Transformer forward and capture both in one CUDA graph. g++-readable: no __global__ here.
+#pragma once
+
+#include <cuda_runtime_api.h>
+
+#include <cstdint>
+
+#include "cuda/solvers/device_options.h"
+#include "miso/solve.hpp"
+
+namespace miso::cuda {
+
+//! Kernel versions (STYLE.md §2). thread_per_candidate: every solver, one thread owns a
+//! candidate. warp_per_candidate: MPPI only, one warp per candidate, lanes split the samples.
+enum class SolverImpl { thread_per_candidate, warp_per_candidate };
+const char* solver_impl_name(SolverImpl impl);
+bool supports(Optimizer o, SolverImpl impl);
+//! The shipped default: thread_per_candidate, except MPPI with at least 32 samples, or with at most
+//! 4096 candidates in the launch (the GPU is not full, and lanes cut the latency): warp_per_candidate.
+//! (Measured on an H100, bench/results/cuda_*: 3 samples, B=1024 x K=32: thread 0.27 ms, warp 1.6 ms;
+//! B=1: thread 178 us, warp 97 us.)
+SolverImpl default_impl(const SolverOptions& o, long long candidates);
+
+//! Device arrays of one call (all row-major, sizes from the task and B, K).
+template <class S>
+struct SolveView {
+  int B = 0, K = 0;
+  const S* x0 = nullptr;              //!< (B, NX)
+  const S* ref = nullptr;             //!< (B, H+1, NX)
+  const std::uint32_t* ids = nullptr; //!< (B) MPPI stream id per problem
+  const S* candidates = nullptr;      //!< (B, K, H, NU) initial controls
+  S* u = nullptr;                     //!< (B, K, H, NU) out: refined controls (applied)
+  S* x = nullptr;                     //!< (B, K, H+1, NX) out: their states
+  S* cost = nullptr;                  //!< (B, K) out: J, +inf for a dropped candidate
+  S* initial_cost = nullptr;          //!< (B, K) out
+  int* iterations = nullptr;          //!< (B, K) out
+  std::uint8_t* diverged = nullptr;   //!< (B, K) out
+  int* selected = nullptr;            //!< (B) out: Λ's choice, -1 if no candidate is finite
+  double* mppi_total = nullptr;       //!< (B, K, samples) MPPI scratch (unused by other solvers)
+};
+
+//! Selection Λ as the device sees it (Custom is CPU-only).
+struct DeviceSelection {
+  int cost_plus_violation = 0;
+  double beta = 0;
+};
+
+//! SolverOptions -> kernel POD, with the CPU solvers' checks (throws miso::Error naming the field).
+dev::Options make_device_options(const SolverOptions& o, int nx, int nu, int horizon);
+
+//! Enqueues the whole solve on `stream`: initial rollouts, Λ, refinement, Λ (no host sync, no
+//! allocation). Task by name; impl must be supported for o.optimizer.
+template <class S>
+void launch_solve(const std::string& task, const SolveView<S>& v, const dev::Options& o, Mode mode, DeviceSelection sel,
+                  SolverImpl impl, cudaStream_t stream);
+
+//! Host-array solve with the CPU API's contract (miso::solve); impl as default_impl when omitted.
+template <class S>
+SolveResult<S> solve(const ProblemBatch<S>& problems, const S* candidates /*(B,K,H,NU)*/, int K, const SolverOptions& options,
+                     Mode mode, const Selection<S>& selection, SolverImpl impl);
+template <class S>
+SolveResult<S> solve(const ProblemBatch<S>& problems, const S* candidates, int K, const SolverOptions& options, Mode mode,
+                     const Selection<S>& selection = {});
+
+//! Makes miso::solve(..., Backend::Cuda) run on the GPU (fills the hook of miso/backend.hpp).
+void register_backend();
+
+}  // namespace miso::cuda

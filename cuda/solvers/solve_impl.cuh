@@ -1,0 +1,192 @@
+// Kernels and launcher of the CUDA solve for one task (included by solve_<task>.cu, which
+// instantiate it): the device counterpart of host/core/solve_task.hpp (the reference): initial
+// rollouts, Λ (argmin of J or J + β·violation, ties to the lowest index, non-finite never chosen),
+// refinement by box-DDP / MPPI / iLQR, divergence fallback. nvcc only.
+#pragma once
+
+#include <cuda_runtime.h>
+
+#include "cuda/common/check.h"
+#include "cuda/solvers/boxddp.cuh"
+#include "cuda/solvers/ilqr.cuh"
+#include "cuda/solvers/mppi.cuh"
+#include "cuda/solvers/solve.h"
+#include "miso/options.hpp"
+
+namespace miso::cuda {
+
+namespace kern {
+
+constexpr int kBlock = 128;
+
+template <class S>
+MISO_DEV S inf_s() { return S(__longlong_as_double(0x7ff0000000000000LL)); }
+
+//! Thread i -> candidate i of B*K: its rollout from x0 (applied controls, states, J). A
+//! non-finite rollout is dropped: cost +inf, states zeroed, diverged = 1.
+template <class Task, class S>
+__global__ void initial_rollout_kernel(typename Task::Params p, SolveView<S> v) {
+  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
+  const long long i = static_cast<long long>(blockIdx.x) * blockDim.x + threadIdx.x;
+  if (i >= static_cast<long long>(v.B) * v.K) return;
+  const long long b = i / v.K;
+  S* u = v.u + i * H * NU;
+  S* x = v.x + i * (H + 1) * NX;
+  const S J = dev::rollout<Task, S>(p, v.x0 + b * NX, v.ref + b * (H + 1) * NX, v.candidates + i * H * NU, u, x);
+  const bool ok = km::isfinite(J) && dev::all_finite(x, (H + 1) * NX);
+  v.initial_cost[i] = ok ? J : inf_s<S>();
+  v.cost[i] = v.initial_cost[i];
+  v.iterations[i] = 0;
+  v.diverged[i] = ok ? 0 : 1;
+  if (!ok)
+    for (int j = 0; j < (H + 1) * NX; ++j) x[j] = S(0);
+}
+
+//! Thread b -> problem b: Λ over its K candidates (select_candidate in the reference).
+template <class Task, class S>
+__global__ void select_kernel(typename Task::Params p, SolveView<S> v, DeviceSelection sel) {
+  constexpr int NU = Task::NU, H = Task::H;
+  const int b = blockIdx.x * blockDim.x + threadIdx.x;
+  if (b >= v.B) return;
+  S lb[NU], ub[NU];
+  Task::template control_bounds<S>(p, lb, ub);
+  int best = -1;
+  double best_score = 0;
+  for (int k = 0; k < v.K; ++k) {
+    const long long i = static_cast<long long>(b) * v.K + k;
+    const double c = static_cast<double>(v.cost[i]);
+    if (!km::isfinite(c)) continue;
+    double s = c;
+    if (sel.cost_plus_violation) {
+      const S* u = v.u + i * H * NU;
+      double viol = 0;
+      for (int t = 0; t < H; ++t)
+        for (int j = 0; j < NU; ++j) {
+          const double uj = u[t * NU + j];
+          viol += fmax(0.0, uj - double(ub[j])) + fmax(0.0, double(lb[j]) - uj);
+        }
+      s = c + sel.beta * viol;
+    }
+    if (km::isfinite(s) && (best < 0 || s < best_score)) { best = k; best_score = s; }
+  }
+  v.selected[b] = best;
+}
+
+//! Keeps (u, x, J) if all finite, else flags the candidate (its initial rollout stays).
+template <class Task, class S>
+MISO_DEV void store_refined(const SolveView<S>& v, long long i, const S* u, const S* x, S J, int iters) {
+  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
+  v.iterations[i] = iters;
+  if (km::isfinite(J) && dev::all_finite(u, H * NU) && dev::all_finite(x, (H + 1) * NX)) {
+    for (int j = 0; j < H * NU; ++j) v.u[i * H * NU + j] = u[j];
+    for (int j = 0; j < (H + 1) * NX; ++j) v.x[i * (H + 1) * NX + j] = x[j];
+    v.cost[i] = J;
+  } else {
+    v.diverged[i] = 1;
+  }
+}
+
+//! Item -> candidate index: multiple mode item = b*K + k; single mode item = b and k = Λ's choice.
+template <class S>
+MISO_DEV long long item_candidate(const SolveView<S>& v, long long item, int single, int* k_out) {
+  if (single) {
+    const int k = v.selected[item];
+    *k_out = k;
+    return k < 0 ? -1 : item * v.K + k;
+  }
+  *k_out = static_cast<int>(item % v.K);
+  return item;
+}
+
+//! Thread -> one candidate (thread_per_candidate): the whole optimizer run in that thread, the
+//! iterate in local memory.
+template <class Task, class S>
+__global__ void refine_thread_kernel(typename Task::Params p, SolveView<S> v, dev::Options o, int single) {
+  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
+  const long long item = static_cast<long long>(blockIdx.x) * blockDim.x + threadIdx.x;
+  const long long n_items = single ? v.B : static_cast<long long>(v.B) * v.K;
+  if (item >= n_items) return;
+  int k = 0;
+  const long long i = item_candidate(v, item, single, &k);
+  if (i < 0) return;
+  const long long b = i / v.K;
+  const S* x0 = v.x0 + b * NX;
+  const S* ref = v.ref + b * (H + 1) * NX;
+  S u[H * NU], x[(H + 1) * NX], J = S(0);
+  for (int j = 0; j < H * NU; ++j) u[j] = v.candidates[i * H * NU + j];
+  const dev::Deadline dl = dev::Deadline::after_ns(o.wall_ns);
+  int iters = 0;
+  switch (static_cast<Optimizer>(o.optimizer)) {
+    case Optimizer::BoxDdp: iters = dev::boxddp_solve<Task, S>(p, o.boxddp, dl, x0, ref, u, x, &J); break;
+    case Optimizer::Ilqr: iters = dev::ilqr_solve<Task, S>(p, o.ilqr, dl, x0, ref, u, x, &J); break;
+    case Optimizer::Mppi:
+      iters = dev::mppi_solve<Task, S>(p, o.mppi, dl, v.ids[b], static_cast<uint32_t>(k), x0, ref, u, x, &J,
+                                       v.mppi_total + i * o.mppi.samples);
+      break;
+  }
+  store_refined<Task, S>(v, i, u, x, J, iters);
+}
+
+//! Warp -> one candidate (warp_per_candidate, MPPI): lanes split the samples; lane 0 stores.
+template <class Task, class S>
+__global__ void refine_mppi_warp_kernel(typename Task::Params p, SolveView<S> v, dev::Options o, int single) {
+  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
+  const long long item = (static_cast<long long>(blockIdx.x) * blockDim.x + threadIdx.x) / 32;
+  const int lane = threadIdx.x % 32;
+  const long long n_items = single ? v.B : static_cast<long long>(v.B) * v.K;
+  if (item >= n_items) return;  // whole warps leave together (blockDim is a multiple of 32)
+  int k = 0;
+  const long long i = item_candidate(v, item, single, &k);
+  if (i < 0) return;
+  const long long b = i / v.K;
+  const S* x0 = v.x0 + b * NX;
+  const S* ref = v.ref + b * (H + 1) * NX;
+  S u[H * NU], x[(H + 1) * NX], J = S(0);
+  for (int j = 0; j < H * NU; ++j) u[j] = v.candidates[i * H * NU + j];
+  const dev::Deadline dl = dev::Deadline::after_ns(o.wall_ns);
+  const int iters = dev::mppi_solve_warp<Task, S>(p, o.mppi, dl, v.ids[b], static_cast<uint32_t>(k), x0, ref, u, x, &J,
+                                                  v.mppi_total + i * o.mppi.samples, lane);
+  if (lane == 0) store_refined<Task, S>(v, i, u, x, J, iters);
+}
+
+inline unsigned blocks_for(long long n, int per_block) { return static_cast<unsigned>((n + per_block - 1) / per_block); }
+
+}  // namespace kern
+
+//! launch_solve for one task: see solve.h.
+template <class Task, class S>
+void launch_solve_task(const SolveView<S>& v, const dev::Options& o, Mode mode, DeviceSelection sel, SolverImpl impl,
+                       cudaStream_t stream) {
+  using namespace kern;
+  const typename Task::Params p{};
+  const long long n = static_cast<long long>(v.B) * v.K;
+  const int single = mode == Mode::Single ? 1 : 0;
+  MISO_CHECK(supports(static_cast<Optimizer>(o.optimizer), impl), "CUDA solve: ", solver_impl_name(impl),
+             " is not implemented for ", optimizer_name(static_cast<Optimizer>(o.optimizer)));
+  initial_rollout_kernel<Task, S><<<blocks_for(n, kBlock), kBlock, 0, stream>>>(p, v);
+  MISO_CUDA_CHECK_LAUNCH("initial_rollout_kernel");
+  if (single) {
+    select_kernel<Task, S><<<blocks_for(v.B, kBlock), kBlock, 0, stream>>>(p, v, sel);
+    MISO_CUDA_CHECK_LAUNCH("select_kernel");
+  }
+  const long long items = single ? v.B : n;
+  if (impl == SolverImpl::warp_per_candidate) {
+    refine_mppi_warp_kernel<Task, S><<<blocks_for(items * 32, kBlock), kBlock, 0, stream>>>(p, v, o, single);
+    MISO_CUDA_CHECK_LAUNCH("refine_mppi_warp_kernel");
+  } else {
+    refine_thread_kernel<Task, S><<<blocks_for(items, kBlock), kBlock, 0, stream>>>(p, v, o, single);
+    MISO_CUDA_CHECK_LAUNCH("refine_thread_kernel");
+  }
+  if (!single) {
+    select_kernel<Task, S><<<blocks_for(v.B, kBlock), kBlock, 0, stream>>>(p, v, sel);
+    MISO_CUDA_CHECK_LAUNCH("select_kernel");
+  }
+}
+
+#define MISO_CUDA_INSTANTIATE_SOLVE_TASK(TASK)                                                                  \
+  template void launch_solve_task<TASK, float>(const SolveView<float>&, const dev::Options&, Mode, DeviceSelection, \
+                                               SolverImpl, cudaStream_t);                                       \
+  template void launch_solve_task<TASK, double>(const SolveView<double>&, const dev::Options&, Mode, DeviceSelection, \
+                                                SolverImpl, cudaStream_t);
+
+}  // namespace miso::cuda

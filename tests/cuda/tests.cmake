@@ -1,0 +1,5 @@
+# GPU tests (cuda/): each skips when no GPU is visible, and fails for real otherwise. CI builds them.
+miso_add_test(cuda_solvers_test ${CMAKE_CURRENT_LIST_DIR}/solvers_test.cpp)
+target_link_libraries(cuda_solvers_test PRIVATE miso_cuda)
+miso_add_test(cuda_fused_forward_test ${CMAKE_CURRENT_LIST_DIR}/fused_forward_test.cpp)
+target_link_libraries(cuda_fused_forward_test PRIVATE miso_cuda)

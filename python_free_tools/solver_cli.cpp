@@ -35,7 +35,7 @@ SolverOptions make_solver_options(const SolverFlags& f, const std::string& task)
   if (f.lambda != -1) o.mppi.lambda = f.lambda;
   o.mppi.seed = f.seed;
   o.wall_ms = f.budget_ms;
-  validate(o, sh.nu);
+  validate(o, sh.nx, sh.nu);
   return o;
 }
 

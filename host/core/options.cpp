@@ -59,7 +59,7 @@ SolverOptions oracle_preset(const std::string&, Optimizer o) {
   return s;
 }
 
-void validate(const SolverOptions& o, int nu) {
+void validate(const SolverOptions& o, int nx, int nu) {
   const auto& b = o.boxddp;
   MISO_CHECK(b.iterations >= 1, "box-ddp iterations must be >= 1 (got ", b.iterations, ")");
   MISO_CHECK(b.max_linesearch_iter >= 1, "box-ddp linesearch must be >= 1 (got ", b.max_linesearch_iter, ")");
@@ -74,6 +74,10 @@ void validate(const SolverOptions& o, int nu) {
              "mppi noise_sigma needs one value per control dimension (", nu, "), got ", m.noise_sigma.size());
   for (double s : m.noise_sigma) MISO_CHECK(std::isfinite(s) && s >= 0, "mppi noise_sigma entries must be finite and >= 0");
   MISO_CHECK(o.ilqr.iterations >= 1, "ilqr iterations must be >= 1 (got ", o.ilqr.iterations, ")");
+  MISO_CHECK(o.ilqr.state_trust_region.empty() || static_cast<int>(o.ilqr.state_trust_region.size()) == nx,
+             "ilqr state_trust_region needs one value per state dimension (", nx, "), got ", o.ilqr.state_trust_region.size());
+  MISO_CHECK(o.ilqr.input_trust_region.empty() || static_cast<int>(o.ilqr.input_trust_region.size()) == nu,
+             "ilqr input_trust_region needs one value per control dimension (", nu, "), got ", o.ilqr.input_trust_region.size());
   for (double s : o.ilqr.state_trust_region) MISO_CHECK(std::isfinite(s) && s >= 0, "ilqr state_trust_region entries must be finite and >= 0");
   for (double s : o.ilqr.input_trust_region) MISO_CHECK(std::isfinite(s) && s >= 0, "ilqr input_trust_region entries must be finite and >= 0");
   MISO_CHECK(std::isfinite(o.wall_ms) && o.wall_ms >= 0, "wall-clock budget must be >= 0 ms (got ", o.wall_ms, ")");

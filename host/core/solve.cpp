@@ -51,7 +51,7 @@ SolveResult<S> solve(const ProblemBatch<S>& pb, const S* candidates, int K, cons
                      const Selection<S>& selection, Backend backend) {
   validate(pb);
   validate_candidates(pb, candidates, K);
-  validate(options, task_shape(pb.task).nu);
+  validate(options, task_shape(pb.task).nx, task_shape(pb.task).nu);
   MISO_CHECK(selection.kind != Selection<S>::Kind::Custom || static_cast<bool>(selection.score),
              "custom selection needs a score function");
   MISO_CHECK(std::isfinite(selection.beta) && selection.beta >= 0, "selection beta must be finite and >= 0");

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <algorithm>
 #include <cstring>
+#include <exception>
 #include <limits>
 
 #include "host/solvers/boxddp.hpp"
@@ -131,15 +132,27 @@ SolveResult<S> solve_task(const typename Task::Params& p, const ProblemBatch<S>&
     }
   };
 
+  // An exception must not escape an OpenMP region (std::terminate): keep the first, rethrow after.
+  std::exception_ptr error;
+  auto guarded = [&](size_t i) {
+    try {
+      refine(i);
+    } catch (...) {
+#pragma omp critical(miso_solve_error)
+      if (!error) error = std::current_exception();
+    }
+  };
   if (mode == Mode::Multiple) {
 #pragma omp parallel for schedule(dynamic)
-    for (long long i = 0; i < static_cast<long long>(n); ++i) refine(static_cast<size_t>(i));
+    for (long long i = 0; i < static_cast<long long>(n); ++i) guarded(static_cast<size_t>(i));
+    if (error) std::rethrow_exception(error);
     for (int b = 0; b < B; ++b) r.selected[b] = select_candidate<Task, S>(p, sel, r, b);
   } else {
     for (int b = 0; b < B; ++b) r.selected[b] = select_candidate<Task, S>(p, sel, r, b);
 #pragma omp parallel for schedule(dynamic)
     for (int b = 0; b < B; ++b)
-      if (r.selected[b] >= 0) refine(static_cast<size_t>(b) * K + r.selected[b]);
+      if (r.selected[b] >= 0) guarded(static_cast<size_t>(b) * K + r.selected[b]);
+    if (error) std::rethrow_exception(error);
   }
   for (int b = 0; b < B; ++b)
     MISO_CHECK(r.selected[b] >= 0, "problem ", b, ": no candidate has a finite cost (every rollout diverged)");

@@ -93,8 +93,8 @@ bool run_datagen(const DatagenOptions& o) {
   MISO_CHECK(o.seed_end > o.seed_begin, "datagen: the seed range [", o.seed_begin, ", ", o.seed_end, ") is empty");
   MISO_CHECK(!o.out.empty(), "datagen: no output path");
   MISO_CHECK(o.chunk_episodes >= 1, "datagen: chunk_episodes must be >= 1");
-  validate(o.online, sh.nu);
-  validate(o.oracle, sh.nu);
+  validate(o.online, sh.nx, sh.nu);
+  validate(o.oracle, sh.nx, sh.nu);
   MISO_CHECK(o.online.wall_ms == 0 && o.oracle.wall_ms == 0,
              "datagen needs iteration budgets, not wall-clock ones, so that a rerun reproduces the data");
   const int steps = o.steps > 0 ? o.steps : default_episode_steps(o.task);

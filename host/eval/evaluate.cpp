@@ -293,8 +293,8 @@ EvalReport run_eval(const EvalOptions& o) {
   MISO_CHECK(o.K >= 1, "eval: K must be >= 1 (got ", o.K, ")");
   MISO_CHECK(o.episodes >= 1, "eval: episodes must be >= 1 (got ", o.episodes, ")");
   MISO_CHECK(std::isfinite(o.perturb_sigma) && o.perturb_sigma >= 0, "eval: perturbation sigma must be >= 0");
-  validate(o.online, sh.nu);
-  validate(o.oracle, sh.nu);
+  validate(o.online, sh.nx, sh.nu);
+  validate(o.oracle, sh.nx, sh.nu);
   MethodFactory factory(o);
   std::vector<Method> methods;
   for (const auto& name : o.methods) methods.push_back(factory.make(name));

@@ -95,7 +95,7 @@ SequentialSummary run_sequential(const SequentialOptions& o) {
   const TaskShape sh = task_shape(o.task);
   MISO_CHECK(o.episodes >= 1, "episodes must be >= 1 (got ", o.episodes, ")");
   MISO_CHECK(o.steps >= 0, "steps must be >= 0 (got ", o.steps, ")");
-  validate(o.solver, sh.nu);
+  validate(o.solver, sh.nx, sh.nu);
   const int steps = o.steps > 0 ? o.steps : default_episode_steps(o.task);
   SequentialSummary sum;
   sum.episodes.resize(o.episodes);

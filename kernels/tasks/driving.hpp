@@ -120,7 +120,7 @@ struct DrivingTask {
   MISO_HD static void state_diff(const Params&, const S* a, const S* b, S* d) {
     for (int i = 0; i < NX; ++i) d[i] = a[i] - b[i];
     d[2] = km::wrap_angle(d[2]);
-    d[4] = km::wrap_angle(d[4]);
+    d[4] = km::wrap_angle(d[4]);  // port.md's fix of the reference's state loss; a no-op within +-60 deg
   }
 };
 

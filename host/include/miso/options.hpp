@@ -59,7 +59,7 @@ Optimizer default_optimizer(const std::string& task);
 SolverOptions online_preset(const std::string& task, Optimizer o);
 //! The oracle budget (box-DDP 10 iterations x 3 trials, MPPI 50 samples, iLQR 20 iterations).
 SolverOptions oracle_preset(const std::string& task, Optimizer o);
-//! Throws miso::Error naming the first invalid field.
-void validate(const SolverOptions& o, int nu);
+//! Throws miso::Error naming the first invalid field (nx, nu: the task's state and control sizes).
+void validate(const SolverOptions& o, int nx, int nu);
 
 }  // namespace miso

@@ -208,6 +208,9 @@ TEST(Solve, BadInputIsRejectedWithTheFieldNamed) {
   so = o;
   so.mppi.noise_sigma = {0.1, 0.2};
   expect_error(pb, cands, 1, so, "noise_sigma needs one value per control dimension");
+  so = o;
+  so.ilqr.state_trust_region = {1, 1};
+  expect_error(pb, cands, 1, so, "state_trust_region needs one value per state dimension (4)");
   expect_error(pb, cands, 0, o, "K must be >= 1");
   EXPECT_THROW(parse_optimizer("sqp"), Error);
   EXPECT_THROW(parse_mode("parallel"), Error);

@@ -1,0 +1,96 @@
+// Data generation: an interrupted-and-resumed run equals an uninterrupted one bit for bit, shards
+// merge to the whole, and mismatched resumes or overlapping shards are refused.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstring>
+
+#include "host/io/dataset.hpp"
+#include "miso/datagen.hpp"
+#include "miso/error.hpp"
+
+namespace miso {
+namespace {
+
+std::string tmp(const std::string& name) { return ::testing::TempDir() + "/datagen_" + name + ".safetensors"; }
+
+void expect_same(const io::Dataset& a, const io::Dataset& b) {
+  ASSERT_EQ(a.n, b.n);
+  EXPECT_EQ(a.current_state, b.current_state);
+  EXPECT_EQ(a.reference, b.reference);
+  EXPECT_EQ(a.input_trajectory, b.input_trajectory);
+  EXPECT_EQ(a.state_trajectory, b.state_trajectory);
+  EXPECT_EQ(a.warm_start_input_trajectory, b.warm_start_input_trajectory);
+  EXPECT_EQ(a.warm_start_state_trajectory, b.warm_start_state_trajectory);
+  EXPECT_EQ(a.episode, b.episode);
+  EXPECT_EQ(a.step, b.step);
+}
+
+DatagenOptions small(const std::string& task, const std::string& out, std::uint64_t a, std::uint64_t b) {
+  DatagenOptions o = default_datagen_options(task);
+  o.seed_begin = a;
+  o.seed_end = b;
+  o.steps = 6;
+  o.chunk_episodes = 2;
+  o.out = out;
+  o.progress = false;
+  return o;
+}
+
+class Datagen : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(Datagen, ResumeAfterInterruptionEqualsOneRun) {
+  const std::string task = GetParam();
+  const auto whole = small(task, tmp(task + "_whole"), 0, 7);
+  ASSERT_TRUE(run_datagen(whole));
+  auto cut = small(task, tmp(task + "_cut"), 0, 7);
+  cut.stop_after_chunks = 2;  // interrupted after 4 of 7 episodes
+  ASSERT_FALSE(run_datagen(cut));
+  EXPECT_THROW(io::load_dataset(cut.out), Error);  // nothing at the final path yet
+  const io::Dataset partial = io::load_dataset(cut.out + ".partial");
+  EXPECT_EQ(partial.n, 4 * 6);
+  cut.stop_after_chunks = 0;
+  ASSERT_TRUE(run_datagen(cut));
+  const io::Dataset a = io::load_dataset(whole.out), b = io::load_dataset(cut.out);
+  expect_same(a, b);
+  EXPECT_EQ(a.n, 7 * 6);
+  EXPECT_EQ(a.episode.front(), 0);
+  EXPECT_EQ(a.episode.back(), 6);
+  // The oracle relabels from the logged warm start: its cost is never above the online result's
+  // own starting point, so the labels differ from the warm starts somewhere.
+  EXPECT_NE(a.input_trajectory, a.warm_start_input_trajectory);
+}
+
+TEST_P(Datagen, ShardsMergeToTheWhole) {
+  const std::string task = GetParam();
+  const auto whole = small(task, tmp(task + "_w2"), 0, 5);
+  ASSERT_TRUE(run_datagen(whole));
+  ASSERT_TRUE(run_datagen(small(task, tmp(task + "_s1"), 3, 5)));
+  ASSERT_TRUE(run_datagen(small(task, tmp(task + "_s0"), 0, 3)));
+  merge_datasets({tmp(task + "_s1"), tmp(task + "_s0")}, tmp(task + "_merged"));
+  expect_same(io::load_dataset(whole.out), io::load_dataset(tmp(task + "_merged")));
+  EXPECT_THROW(merge_datasets({tmp(task + "_s0"), tmp(task + "_w2")}, tmp(task + "_bad")), Error);  // overlap
+}
+
+INSTANTIATE_TEST_SUITE_P(Tasks, Datagen, ::testing::Values("cartpole", "reacher", "driving"));
+
+TEST(DatagenErrors, ResumeWithOtherOptionsIsRefused) {
+  auto o = small("cartpole", tmp("opts"), 0, 6);
+  o.stop_after_chunks = 1;
+  ASSERT_FALSE(run_datagen(o));
+  auto other = o;
+  other.oracle.boxddp.iterations = 4;
+  try {
+    run_datagen(other);
+    ADD_FAILURE();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("was made with other options"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(run_datagen(small("cartpole", tmp("empty"), 5, 5)), Error);
+  auto timed = small("cartpole", tmp("timed"), 0, 2);
+  timed.online.wall_ms = 5;
+  EXPECT_THROW(run_datagen(timed), Error);
+}
+
+}  // namespace
+}  // namespace miso

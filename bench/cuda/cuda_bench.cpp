@@ -96,9 +96,11 @@ void BM_cuda_solve_reacher_mppi_thread(benchmark::State& st) { gpu_solve(st, "re
 void BM_cuda_solve_reacher_mppi_warp(benchmark::State& st) { gpu_solve(st, "reacher", Optimizer::Mppi, cuda::SolverImpl::warp_per_candidate); }
 void BM_cpu_solve_reacher_mppi(benchmark::State& st) { cpu_solve(st, "reacher", Optimizer::Mppi); }
 void BM_cuda_solve_driving_ilqr(benchmark::State& st) { gpu_solve(st, "driving", Optimizer::Ilqr, cuda::SolverImpl::thread_per_candidate); }
+void BM_cuda_solve_driving_ilqr_warp(benchmark::State& st) { gpu_solve(st, "driving", Optimizer::Ilqr, cuda::SolverImpl::warp_per_candidate); }
 void BM_cpu_solve_driving_ilqr(benchmark::State& st) { cpu_solve(st, "driving", Optimizer::Ilqr); }
 // Target: B=1024 x K=32 x 20 iLQR iterations >= 20 000 problems/s.
 void BM_cuda_solve_driving_ilqr20(benchmark::State& st) { gpu_solve(st, "driving", Optimizer::Ilqr, cuda::SolverImpl::thread_per_candidate, 20); }
+void BM_cuda_solve_driving_ilqr20_warp(benchmark::State& st) { gpu_solve(st, "driving", Optimizer::Ilqr, cuda::SolverImpl::warp_per_candidate, 20); }
 void BM_cpu_solve_driving_ilqr20(benchmark::State& st) { cpu_solve(st, "driving", Optimizer::Ilqr, 20); }
 
 #define SOLVE_ARGS ->ArgsProduct({{1, 64, 1024}, {32}})->ArgNames({"B", "K"})->Unit(benchmark::kMicrosecond)
@@ -108,8 +110,10 @@ BENCHMARK(BM_cuda_solve_reacher_mppi_thread) SOLVE_ARGS->UseManualTime();
 BENCHMARK(BM_cuda_solve_reacher_mppi_warp) SOLVE_ARGS->UseManualTime();
 BENCHMARK(BM_cpu_solve_reacher_mppi) SOLVE_ARGS->UseRealTime();
 BENCHMARK(BM_cuda_solve_driving_ilqr) SOLVE_ARGS->UseManualTime();
+BENCHMARK(BM_cuda_solve_driving_ilqr_warp) SOLVE_ARGS->UseManualTime();
 BENCHMARK(BM_cpu_solve_driving_ilqr) SOLVE_ARGS->UseRealTime();
 BENCHMARK(BM_cuda_solve_driving_ilqr20)->Args({1024, 32})->ArgNames({"B", "K"})->Unit(benchmark::kMicrosecond)->UseManualTime();
+BENCHMARK(BM_cuda_solve_driving_ilqr20_warp)->Args({1024, 32})->ArgNames({"B", "K"})->Unit(benchmark::kMicrosecond)->UseManualTime();
 BENCHMARK(BM_cpu_solve_driving_ilqr20)->Args({64, 32})->ArgNames({"B", "K"})->Unit(benchmark::kMicrosecond)->UseRealTime();
 
 //! A random driving model of K outputs and standardized inputs for B problems.
@@ -168,20 +172,21 @@ struct MisoStep {
   ForwardFixture fw;
   SolveFixture sv;
   cuda::ControlScaler cs{};
-  MisoStep(int B, int K) : fw(B, K), sv("driving", B, K, Optimizer::Ilqr) {
+  cuda::SolverImpl impl;
+  MisoStep(int B, int K, cuda::SolverImpl i) : fw(B, K), sv("driving", B, K, Optimizer::Ilqr), impl(i) {
     for (int d = 0; d < 2; ++d) { cs.mean[d] = 0.f; cs.scale[d] = 0.3f; }
   }
   void enqueue(cudaStream_t s) {
     cuda::model_forward(fw.dm, fw.d_src.data(), sv.B, fw.d_out.data(), s);
     cuda::outputs_to_candidates(fw.d_out.data(), sv.B, 40, sv.K, 2, cs, sv.c.data(), s);
-    cuda::launch_solve<float>("driving", sv.v, sv.dopt, Mode::Multiple, {}, cuda::SolverImpl::thread_per_candidate, s);
+    cuda::launch_solve<float>("driving", sv.v, sv.dopt, Mode::Multiple, {}, impl, s);
   }
 };
 // Target: B=1 <= 100 us. Plain launches, and the same step captured once in a CUDA graph and replayed.
 void BM_cuda_miso_step_driving(benchmark::State& st) {
   const int B = static_cast<int>(st.range(0)), K = static_cast<int>(st.range(1));
   const bool graph = st.range(2) != 0;
-  MisoStep m(B, K);
+  MisoStep m(B, K, st.range(3) ? cuda::SolverImpl::warp_per_candidate : cuda::SolverImpl::thread_per_candidate);
   cuda::Stream s;
   cuda::Event t0, t1;
   cudaGraphExec_t exec = nullptr;
@@ -206,9 +211,9 @@ void BM_cuda_miso_step_driving(benchmark::State& st) {
     st.SetIterationTime(t1.ms_since(t0) * 1e-3);
   }
   if (exec) MISO_CUDA_CHECK(cudaGraphExecDestroy(exec));
-  st.SetLabel(graph ? "graph" : "launches");
+  st.SetLabel(std::string(graph ? "graph " : "launches ") + cuda::solver_impl_name(m.impl));
 }
-BENCHMARK(BM_cuda_miso_step_driving)->ArgsProduct({{1, 64}, {32}, {0, 1}})->ArgNames({"B", "K", "graph"})
+BENCHMARK(BM_cuda_miso_step_driving)->ArgsProduct({{1, 64}, {32}, {0, 1}, {0, 1}})->ArgNames({"B", "K", "graph", "warp"})
     ->Unit(benchmark::kMicrosecond)->UseManualTime();
 
 }  // namespace

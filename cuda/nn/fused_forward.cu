@@ -57,25 +57,22 @@ __host__ __device__ inline SmemLayout smem_layout(int T, int C, int NH) {
   return s;
 }
 
-//! out (T, OC) [ld_out] (=, or += when accumulate) in (T, IC) [ld_in] @ Wt (IC, OC) + b.
-//! Thread -> (output column o, kRows consecutive tokens); lanes take consecutive o, so the weight
-//! reads coalesce and the input reads are shared-memory broadcasts.
-__device__ void block_linear(float* out, int ld_out, const float* in, int ld_in, const float* __restrict__ Wt,
-                             const float* __restrict__ b, int T, int IC, int OC, bool accumulate) {
+//! Scalar path of block_linear (any IC, OC, alignment). Thread -> (output column o, kRows
+//! consecutive tokens); lanes take consecutive o, so weight reads coalesce and input reads are
+//! shared-memory broadcasts.
+__device__ void block_linear_scalar(float* out, int ld_out, const float* in, int ld_in, const float* __restrict__ Wt,
+                                    const float* __restrict__ b, int T, int IC, int OC, bool accumulate) {
   const int row_tiles = (T + kRows - 1) / kRows;
   for (int idx = threadIdx.x; idx < row_tiles * OC; idx += blockDim.x) {
     const int o = idx % OC, t0 = (idx / OC) * kRows;
-    int rows[kRows];
-#pragma unroll
-    for (int r = 0; r < kRows; ++r) rows[r] = min(t0 + r, T - 1);
     float acc[kRows];
 #pragma unroll
     for (int r = 0; r < kRows; ++r) acc[r] = 0.f;
-#pragma unroll 8
-    for (int i = 0; i < IC; ++i) {  // unrolled: 8 independent weight loads in flight (latency-bound)
+#pragma unroll 4
+    for (int i = 0; i < IC; ++i) {
       const float w = __ldg(Wt + static_cast<long long>(i) * OC + o);
 #pragma unroll
-      for (int r = 0; r < kRows; ++r) acc[r] = __fmaf_rn(in[rows[r] * ld_in + i], w, acc[r]);
+      for (int r = 0; r < kRows; ++r) acc[r] = __fmaf_rn(in[min(t0 + r, T - 1) * ld_in + i], w, acc[r]);
     }
     const float bias = b ? __ldg(b + o) : 0.f;
 #pragma unroll
@@ -84,6 +81,56 @@ __device__ void block_linear(float* out, int ld_out, const float* in, int ld_in,
         float* dst = out + (t0 + r) * ld_out + o;
         *dst = accumulate ? *dst + (acc[r] + bias) : acc[r] + bias;
       }
+  }
+}
+
+//! out (T, OC) [ld_out] (=, or += when accumulate) in (T, IC) [ld_in] @ Wt (IC, OC) + b.
+//! Vector path (IC, OC, ld_in multiples of 4, 16-byte aligned): thread -> a tile of kRows tokens x
+//! 4 output columns; per 4 inputs it reads kRows float4 of activations (shared) and 4 float4 of
+//! weights (global, coalesced across lanes) for 16*kRows FMAs. Otherwise the scalar path.
+__device__ void block_linear(float* out, int ld_out, const float* in, int ld_in, const float* __restrict__ Wt,
+                             const float* __restrict__ b, int T, int IC, int OC, bool accumulate) {
+  const bool vec = (IC % 4 == 0) && (OC % 4 == 0) && (ld_in % 4 == 0) &&
+                   (((reinterpret_cast<unsigned long long>(in) | reinterpret_cast<unsigned long long>(Wt)) & 15ull) == 0);
+  if (!vec) {
+    block_linear_scalar(out, ld_out, in, ld_in, Wt, b, T, IC, OC, accumulate);
+    return;
+  }
+  const int row_tiles = (T + kRows - 1) / kRows, col_tiles = OC / 4;
+  for (int idx = threadIdx.x; idx < row_tiles * col_tiles; idx += blockDim.x) {
+    const int o0 = (idx % col_tiles) * 4, t0 = (idx / col_tiles) * kRows;
+    float acc[kRows][4];
+#pragma unroll
+    for (int r = 0; r < kRows; ++r)
+#pragma unroll
+      for (int c = 0; c < 4; ++c) acc[r][c] = 0.f;
+    for (int i = 0; i < IC; i += 4) {
+      float4 w[4];
+#pragma unroll
+      for (int ii = 0; ii < 4; ++ii) w[ii] = __ldg(reinterpret_cast<const float4*>(Wt + static_cast<long long>(i + ii) * OC + o0));
+#pragma unroll
+      for (int r = 0; r < kRows; ++r) {
+        const float4 a = *reinterpret_cast<const float4*>(in + min(t0 + r, T - 1) * ld_in + i);
+        const float av[4] = {a.x, a.y, a.z, a.w};
+#pragma unroll
+        for (int ii = 0; ii < 4; ++ii) {
+          acc[r][0] = __fmaf_rn(av[ii], w[ii].x, acc[r][0]);
+          acc[r][1] = __fmaf_rn(av[ii], w[ii].y, acc[r][1]);
+          acc[r][2] = __fmaf_rn(av[ii], w[ii].z, acc[r][2]);
+          acc[r][3] = __fmaf_rn(av[ii], w[ii].w, acc[r][3]);
+        }
+      }
+    }
+#pragma unroll
+    for (int c = 0; c < 4; ++c) {
+      const float bias = b ? __ldg(b + o0 + c) : 0.f;
+#pragma unroll
+      for (int r = 0; r < kRows; ++r)
+        if (t0 + r < T) {
+          float* dst = out + (t0 + r) * ld_out + o0 + c;
+          *dst = accumulate ? *dst + (acc[r][c] + bias) : acc[r][c] + bias;
+        }
+    }
   }
 }
 
@@ -109,7 +156,8 @@ __device__ void block_layernorm(float* out, const float* in, const float* __rest
 __global__ void __launch_bounds__(kThreads) fused_forward_kernel(ForwardOffsets f, const float* __restrict__ params,
                                                                  const float* __restrict__ src, float* __restrict__ out,
                                                                  int members) {
-  extern __shared__ float smem[];
+  extern __shared__ float4 smem_v4[];  // float4: 16-byte aligned for the vector path
+  float* smem = reinterpret_cast<float*>(smem_v4);
   const int b = blockIdx.x, m = blockIdx.y;
   const int T = f.T, C = f.C, NH = f.NH, hd = C / NH;
   const SmemLayout L = smem_layout(T, C, NH);

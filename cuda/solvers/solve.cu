@@ -25,7 +25,7 @@ const char* solver_impl_name(SolverImpl impl) {
   return impl == SolverImpl::warp_per_candidate ? "warp_per_candidate" : "thread_per_candidate";
 }
 bool supports(Optimizer o, SolverImpl impl) {
-  return impl == SolverImpl::thread_per_candidate || o == Optimizer::Mppi;
+  return impl == SolverImpl::thread_per_candidate || o == Optimizer::Mppi || o == Optimizer::Ilqr;
 }
 SolverImpl default_impl(const SolverOptions& o, long long candidates) {
   const bool warp = o.optimizer == Optimizer::Mppi && (o.mppi.samples >= 32 || candidates <= 4096);

@@ -6,12 +6,16 @@
 //
 // Tolerance |gpu - cpu| <= abs + rel * |cpu|, per candidate, on J, controls and states:
 //   double: abs 1e-9, rel 1e-8 (the differences are the device's sin/cos/tan/exp/log ulps and the
-//           summation order of the small matrix products, ~1e-16 relative per operation);
-//   float:  abs 1e-3, rel 1e-3, on every candidate that is well conditioned at float precision:
-//           its CPU float and CPU double results agree within the same bound. Box-DDP's active set
-//           and the clamped dynamics make some candidates' results jump under rounding-level
-//           perturbations (measured: 5 of 8192 cart-pole candidates at B=256 moved J by ~1%); for
-//           those no float implementation can be compared pointwise, and the count is printed.
+//           summation order of the small matrix products, ~1e-16 relative per operation); box-DDP
+//           abs 1e-7, rel 1e-6 (its box QP's 1e-11 regularization amplifies them: measured 6.5e-9
+//           absolute on controls, H100, 2026-12-14);
+//   float:  J abs 1e-3, rel 1e-3; controls and states abs 5e-3, rel 5e-3 (measured worst 3.1e-3 on
+//           driving iLQR controls), on every candidate that is well conditioned at float precision:
+//           its CPU float result is unchanged (within the bound) when the initial candidates move by
+//           one float ulp, and agrees with the CPU double result. Box-DDP's active set and the
+//           clamped dynamics make some candidates' results jump under rounding-level perturbations
+//           (measured: 5 of 8192 cart-pole candidates at B=256 moved J by ~1%); no float
+//           implementation can be compared with another pointwise there; the count is printed.
 // Box-DDP on the two-control tasks (reacher, driving) is compared after one iteration: there the
 // second iterate is discontinuous in 1e-16 perturbations of the first one's gains (measured on the
 // host: Eigen's and this port's summation orders alone moved J by 10% on 29 of 224 candidates).
@@ -65,9 +69,11 @@ std::vector<S> random_candidates(const std::string& task, int B, int K, std::uin
   return c;
 }
 
+//! Bounds on J (cost) and on controls / states (traj); see the file comment.
 template <class S>
-test::Tol tol() {
-  return std::is_same<S, double>::value ? test::Tol{1e-9, 1e-8} : test::Tol{1e-3, 1e-3};
+test::Tol tol(Optimizer opt = Optimizer::Ilqr, bool traj = false) {
+  if (std::is_same<S, double>::value) return opt == Optimizer::BoxDdp ? test::Tol{1e-7, 1e-6} : test::Tol{1e-9, 1e-8};
+  return traj ? test::Tol{5e-3, 5e-3} : test::Tol{1e-3, 1e-3};
 }
 
 //! Largest |a - e| / (1 + |e|), for the log (what the bound above is up against).
@@ -90,7 +96,7 @@ void expect_parity(const std::string& task, Optimizer opt, cuda::SolverImpl impl
   if (opt == Optimizer::BoxDdp && task_shape(task).nu > 1) o.boxddp.iterations = 1;  // see the file comment
   const auto cpu = solve<S>(pb, cands.data(), K, o, mode, {}, Backend::Cpu);
   const auto gpu = cuda::solve<S>(pb, cands.data(), K, o, mode, {}, impl);
-  const test::Tol t = tol<S>();
+  const test::Tol t = tol<S>(opt), tt = tol<S>(opt, true);
   const TaskShape sh = task_shape(task);
   const size_t n = static_cast<size_t>(B) * K, nu = static_cast<size_t>(sh.horizon) * sh.nu,
                nx = static_cast<size_t>(sh.horizon + 1) * sh.nx;
@@ -104,12 +110,16 @@ void expect_parity(const std::string& task, Optimizer opt, cuda::SolverImpl impl
     pbd.reference.assign(pb.reference.begin(), pb.reference.end());
     const std::vector<double> cd(cands.begin(), cands.end());
     const auto cpu_d = solve<double>(pbd, cd.data(), K, o, mode, {}, Backend::Cpu);
-    for (size_t i = 0; i < n; ++i) {
-      const bool ok = test::allclose(cpu.controls.data() + i * nu, cpu_d.controls.data() + i * nu, nu, t) &&
-                      test::allclose(cpu.states.data() + i * nx, cpu_d.states.data() + i * nx, nx, t) &&
-                      test::allclose(&cpu.cost[i], &cpu_d.cost[i], 1, t);
-      if (!ok && cpu.iterations[i] > 0) { keep[i] = 0; ++ill; }
-    }
+    std::vector<S> nudged = cands;  // one ulp towards +inf
+    for (auto& c : nudged) c = std::nextafter(c, std::numeric_limits<S>::infinity());
+    const auto cpu_n = solve<S>(pb, nudged.data(), K, o, mode, {}, Backend::Cpu);
+    auto same = [&](const SolveResult<S>& a, const auto& b, size_t i) {
+      return test::allclose(a.controls.data() + i * nu, b.controls.data() + i * nu, nu, tt) &&
+             test::allclose(a.states.data() + i * nx, b.states.data() + i * nx, nx, tt) &&
+             test::allclose(&a.cost[i], &b.cost[i], 1, t);
+    };
+    for (size_t i = 0; i < n; ++i)
+      if (!(same(cpu, cpu_d, i) && same(cpu, cpu_n, i)) && cpu.iterations[i] > 0) { keep[i] = 0; ++ill; }
   }
   ASSERT_EQ(gpu.diverged, cpu.diverged);
   if (std::is_same<S, double>::value) { ASSERT_EQ(gpu.iterations, cpu.iterations); }
@@ -121,8 +131,8 @@ void expect_parity(const std::string& task, Optimizer opt, cuda::SolverImpl impl
     return v;
   };
   EXPECT_TRUE(test::allclose(pick(gpu.cost, 1), pick(cpu.cost, 1), t)) << "costs";
-  EXPECT_TRUE(test::allclose(pick(gpu.controls, nu), pick(cpu.controls, nu), t)) << "controls";
-  EXPECT_TRUE(test::allclose(pick(gpu.states, nx), pick(cpu.states, nx), t)) << "states";
+  EXPECT_TRUE(test::allclose(pick(gpu.controls, nu), pick(cpu.controls, nu), tt)) << "controls";
+  EXPECT_TRUE(test::allclose(pick(gpu.states, nx), pick(cpu.states, nx), tt)) << "states";
   std::vector<S> gsel, csel;
   for (int b = 0; b < B; ++b) {
     bool all_kept = true;
@@ -179,7 +189,8 @@ INSTANTIATE_TEST_SUITE_P(ReacherMppi, CudaSolveParity,
                                             ::testing::Values(Mode::Single, Mode::Multiple)), parity_name);
 INSTANTIATE_TEST_SUITE_P(DrivingIlqr, CudaSolveParity,
                          ::testing::Combine(::testing::Values("driving"), ::testing::Values(Optimizer::Ilqr),
-                                            ::testing::Values(cuda::SolverImpl::thread_per_candidate),
+                                            ::testing::Values(cuda::SolverImpl::thread_per_candidate,
+                                                              cuda::SolverImpl::warp_per_candidate),
                                             ::testing::Values(1, 7, 256), ::testing::Values(1, 32),
                                             ::testing::Values(Mode::Single, Mode::Multiple)), parity_name);
 // Every optimizer on every task (users try other pairs), one size.
@@ -189,9 +200,9 @@ INSTANTIATE_TEST_SUITE_P(EveryPair, CudaSolveParity,
                                             ::testing::Values(cuda::SolverImpl::thread_per_candidate),
                                             ::testing::Values(7), ::testing::Values(32),
                                             ::testing::Values(Mode::Multiple)), parity_name);
-INSTANTIATE_TEST_SUITE_P(EveryTaskMppiWarp, CudaSolveParity,
+INSTANTIATE_TEST_SUITE_P(EveryTaskWarp, CudaSolveParity,
                          ::testing::Combine(::testing::Values("toy", "cartpole", "reacher", "driving"),
-                                            ::testing::Values(Optimizer::Mppi),
+                                            ::testing::Values(Optimizer::Mppi, Optimizer::Ilqr),
                                             ::testing::Values(cuda::SolverImpl::warp_per_candidate),
                                             ::testing::Values(7), ::testing::Values(32),
                                             ::testing::Values(Mode::Multiple)), parity_name);

@@ -1,6 +1,8 @@
 // safetensors reader/writer; see safetensors.hpp. Little-endian hosts only (checked at compile time).
 #include "host/io/safetensors.hpp"
 
+#include "miso/atomic_file.hpp"
+
 #include <unistd.h>
 
 #include <algorithm>
@@ -209,20 +211,7 @@ std::vector<uint8_t> serialize_safetensors(const SafeTensors& st) {
 }
 
 void write_file_atomic(const std::string& path, const std::vector<uint8_t>& bytes) {
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  FILE* f = std::fopen(tmp.c_str(), "wb");
-  MISO_CHECK(f != nullptr, "cannot write '", tmp, "'");
-  const size_t n = bytes.empty() ? 0 : std::fwrite(bytes.data(), 1, bytes.size(), f);
-  const bool ok = n == bytes.size() && std::fflush(f) == 0 && ::fsync(::fileno(f)) == 0;
-  std::fclose(f);
-  if (!ok) {
-    std::remove(tmp.c_str());
-    throw Error("failed writing '" + tmp + "'");
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw Error("cannot rename '" + tmp + "' to '" + path + "'");
-  }
+  miso::write_file_atomic(path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 
 void write_safetensors(const std::string& path, const SafeTensors& st) { write_file_atomic(path, serialize_safetensors(st)); }

@@ -53,7 +53,7 @@ SafeTensors parse_safetensors(const std::vector<uint8_t>& file, const std::strin
 std::vector<uint8_t> serialize_safetensors(const SafeTensors& st);
 //! Writes atomically: `path`.tmp.<pid> is written and flushed, then renamed over `path`.
 void write_safetensors(const std::string& path, const SafeTensors& st);
-//! Atomic write of raw bytes (shared by the other file writers).
+//! Atomic write of raw bytes: miso::write_file_atomic (miso/atomic_file.hpp) for byte vectors.
 void write_file_atomic(const std::string& path, const std::vector<uint8_t>& bytes);
 
 std::string shape_string(const std::vector<int64_t>& shape);

@@ -5,6 +5,10 @@
 
 #include "command_registry.hpp"
 
+#if defined(MISO_HAS_CUDA)
+#include "cuda/solvers/solve.h"
+#endif
+
 namespace miso::tools {
 std::vector<Command>& command_list() {
   static std::vector<Command> list;
@@ -14,6 +18,9 @@ std::vector<Command>& command_list() {
 
 int main(int argc, char** argv) {
   using namespace miso::tools;
+#if defined(MISO_HAS_CUDA)
+  miso::cuda::register_backend();  // --backend cuda: plugs the GPU solvers into miso::solve
+#endif
   CLI::App app{"miso: learning multiple initial solutions for trajectory optimization"};
   app.require_subcommand(1);
   auto& cmds = command_list();

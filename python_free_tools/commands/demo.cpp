@@ -90,13 +90,13 @@ void scene_picture(const std::string& models, int K, const miso::SolverOptions& 
   c.ylabel = "y (m)";
   c.equal_aspect = true;
   for (int i = 1; i <= k; ++i) {
-    auto s = path(i == 1 ? "MISO candidates (refined)" : "", r.states.data() + i * 41 * 5, "#c7d7ee", false);
+    auto s = path(i == 1 ? "MISO candidates" : "", r.states.data() + i * 41 * 5, "#c7d7ee", false);
     if (i > 1) s.name.clear();
     c.series.push_back(s);
   }
-  c.series.push_back(path("reference", sc.ref.data(), "#000000", true));
   c.series.push_back(path("warm start (refined)", r.states.data(), "#d62728", false));
   c.series.push_back(path("MISO* selected", r.selected_states(0), "#1f77b4", false, true));
+  c.series.push_back(path("reference", sc.ref.data(), "#000000", true));  // on top: it is what both track
   miso::plot::write_chart(svg, c);
   std::printf("scene: warm start J = %.4g, MISO* J = %.4g (candidate %d selected)\n", double(r.cost[0]),
               double(r.selected_cost(0)), r.selected[0]);

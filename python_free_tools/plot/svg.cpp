@@ -53,7 +53,7 @@ std::string csv_path(const std::string& svg) {
 }  // namespace
 
 std::string render_svg(const LineChart& c, int W, int Hh) {
-  const double L = 70, R = 180, T = 40, B = 55;
+  const double L = 70, R = 200, T = 40, B = 55;
   auto tx = [&](double v) { return c.log_x ? std::log10(std::max(v, 1e-300)) : v; };
   auto ty = [&](double v) { return c.log_y ? std::log10(std::max(v, 1e-300)) : v; };
   double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;

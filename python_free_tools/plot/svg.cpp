@@ -81,7 +81,18 @@ std::string render_svg(const LineChart& c, int W, int Hh) {
   o << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << Hh << "\" font-family=\"sans-serif\" font-size=\"12\">\n";
   o << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
   o << "<text x=\"" << W / 2 << "\" y=\"22\" text-anchor=\"middle\" font-size=\"15\">" << esc(c.title) << "</text>\n";
-  for (double t : ticks(x0, x1)) {
+  std::vector<double> xt = ticks(x0, x1);
+  if (c.log_x) {  // log axes (K sweeps): tick the data's own x values, which are few and round
+    std::vector<double> xs;
+    for (const auto& s : c.series) xs.insert(xs.end(), s.x.begin(), s.x.end());
+    std::sort(xs.begin(), xs.end());
+    xs.erase(std::unique(xs.begin(), xs.end()), xs.end());
+    if (!xs.empty() && xs.size() <= 16) {
+      xt.clear();
+      for (double v : xs) xt.push_back(tx(v));
+    }
+  }
+  for (double t : xt) {
     const double X = L + (t - x0) / (x1 - x0) * pw;
     o << "<line x1=\"" << X << "\" y1=\"" << T << "\" x2=\"" << X << "\" y2=\"" << T + ph << "\" stroke=\"#eee\"/>";
     o << "<text x=\"" << X << "\" y=\"" << T + ph + 16 << "\" text-anchor=\"middle\">" << num(c.log_x ? std::pow(10, t) : t) << "</text>\n";

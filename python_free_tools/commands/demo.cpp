@@ -11,6 +11,7 @@
 #include "miso/nn/model.hpp"
 #include "miso/nn/predictor.hpp"
 #include "miso/problem_file.hpp"
+#include "miso/sampling.hpp"
 #include "miso/sequential.hpp"
 #include "miso/solve.hpp"
 #include "miso/warm_start.hpp"
@@ -102,6 +103,35 @@ void scene_picture(const std::string& models, int K, const miso::SolverOptions& 
               double(r.selected_cost(0)), r.selected[0]);
 }
 
+// Cart-pole: the pole angle of each refined MISO candidate over the horizon, for one test instance.
+void cartpole_picture(const std::string& models, int K, const std::string& svg) {
+  auto pb = miso::sample_problems<float>("cartpole", 1, 1000000);
+  const std::vector<float> ws_u(9, 0.f), ws_x(40, 0.f);  // the first step of an episode
+  const auto model = miso::nn::load_model(miso::model_path(models, "cartpole", "miso-wta", K));
+  const auto cands = miso::nn::predict_candidates(model, pb.x0.data(), pb.reference.data(), ws_u.data(), ws_x.data(), 1);
+  const int k = model.candidates();
+  const auto all = miso::with_warm_start_candidate<float>(cands, 1, k, ws_u, 9, 1);
+  const auto r = miso::solve<float>(pb, all.data(), k + 1, miso::online_preset("cartpole", miso::Optimizer::BoxDdp),
+                                    miso::Mode::Multiple);
+  miso::plot::LineChart c;
+  c.title = "cart-pole: pole angle of the refined candidates (MISO*, box-DDP)";
+  c.xlabel = "step (0.2 s)";
+  c.ylabel = "theta (rad, wrapped to [-pi, pi)), 0 = upright";
+  auto theta = [&](int i, const std::string& name, const std::string& color, bool dashed) {
+    miso::plot::Series s;
+    s.name = name;
+    for (int t = 0; t <= 9; ++t) { s.x.push_back(t); s.y.push_back(r.states[(static_cast<size_t>(i) * 10 + t) * 4 + 2]); }
+    s.color = color;
+    s.dashed = dashed;
+    s.markers = false;
+    return s;
+  };
+  for (int i = 1; i <= k; ++i) c.series.push_back(theta(i, i == 1 ? "MISO candidates" : "", "#c7d7ee", false));
+  c.series.push_back(theta(0, "warm start (zeros, refined)", "#d62728", true));
+  c.series.push_back(theta(r.selected[0], "selected", "#1f77b4", false));
+  miso::plot::write_chart(svg, c);
+}
+
 MISO_COMMAND("demo",
              "The main job on the bundled models: warm start vs MISO on the driving task (one-off, iLQR), the "
              "table on stdout and pictures in --out-dir.",
@@ -130,7 +160,10 @@ MISO_COMMAND("demo",
                  miso::write_json_file(f->out_dir + "/driving_one_off.json", rep.to_json());
                  const std::string scene = f->out_dir + "/driving_scene.svg";
                  scene_picture(models, f->K, o.online, scene);
-                 std::printf("pictures: %s (CSV beside it); table: %s/driving_one_off.json\n", scene.c_str(), f->out_dir.c_str());
+                 const std::string cart = f->out_dir + "/cartpole_candidates.svg";
+                 cartpole_picture(models, f->K, cart);
+                 std::printf("pictures: %s, %s (CSV beside each); table: %s/driving_one_off.json\n", scene.c_str(),
+                             cart.c_str(), f->out_dir.c_str());
                  return 0;
                };
              });

@@ -40,6 +40,11 @@ for spec in "cartpole 200 12" "reacher 40 12" "driving 40 10"; do
   done
   run "$task" multi-output.safetensors "$miso" train --task "$task" --data "$data" --K 32 --loss none $arch --epochs "$epochs" --quiet --out "$out/$task/multi-output.safetensors"
   run "$task" ensemble.safetensors "$miso" train --task "$task" --data "$data" --ensemble 32 --layers 1 --heads 2 --width 16 --batch 64 --epochs 4 --quiet --out "$out/$task/ensemble.safetensors"
+  if [ "$task" = cartpole ]; then  # the cost-vs-K picture needs MISO at every K
+    for k in 1 2 4 8 16; do
+      run "$task" "miso-wta-K$k.safetensors" "$miso" train --task "$task" --data "$data" --K "$k" --loss wta $arch --epochs "$epochs" --quiet --out "$out/$task/miso-wta-K$k.safetensors"
+    done
+  fi
   rm -f "$out/$task"/*.ckpt.safetensors
 done
 mv "$log" "$out/TRAINING.md"

@@ -6,7 +6,7 @@
 
 namespace miso::tools {
 
-void add_solver_flags(CLI::App& app, SolverFlags& f) {
+void add_solver_flags(CLI::App& app, SolverFlags& f, const std::string& seed_flag) {
   app.add_option("--optimizer", f.optimizer, "box-ddp | mppi | ilqr (default: the paper's for the task: cartpole/toy box-ddp, reacher mppi, driving ilqr)");
   app.add_option("--preset", f.preset, "online | oracle budget preset the other flags start from")->capture_default_str();
   app.add_option("--iters", f.iters, "iterations: box-DDP lqr_iter, iLQR iterations, MPPI updates (online: 2, 2, 1)");
@@ -15,7 +15,7 @@ void add_solver_flags(CLI::App& app, SolverFlags& f) {
   app.add_option("--noise-sigma", f.noise_sigma, "MPPI noise std per control dimension, comma separated (default sqrt(1e-3) each)")->delimiter(',');
   app.add_option("--lambda", f.lambda, "MPPI temperature (default 1e-4)");
   app.add_option("--budget-ms", f.budget_ms, "wall-clock budget per optimizer run in ms, checked after each iteration (0: none)");
-  app.add_option("--seed", f.seed, "MPPI noise seed (Philox key)")->capture_default_str();
+  app.add_option(seed_flag, f.seed, "MPPI noise seed (Philox key)")->capture_default_str();
 }
 
 SolverOptions make_solver_options(const SolverFlags& f, const std::string& task) {

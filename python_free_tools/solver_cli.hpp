@@ -19,7 +19,8 @@ struct SolverFlags {
   unsigned long long seed = 0;
 };
 
-void add_solver_flags(CLI::App& app, SolverFlags& f);
+//! seed_flag names the MPPI noise seed's option ("--seed" for solve; rollout uses --seed for episodes).
+void add_solver_flags(CLI::App& app, SolverFlags& f, const std::string& seed_flag = "--seed");
 SolverOptions make_solver_options(const SolverFlags& f, const std::string& task);
 
 }  // namespace miso::tools

@@ -70,6 +70,7 @@ io::Dataset generate_chunk(const DatagenOptions& o, std::uint64_t s0, std::uint6
   pb.x0 = d.current_state;
   pb.reference = d.reference;
   pb.ids.resize(pb.B);
+  // MPPI noise for the oracle: keyed by (episode, step) like pass 1, xor-ed so the two passes draw different streams.
   for (int i = 0; i < pb.B; ++i) pb.ids[i] = step_stream_id(static_cast<std::uint64_t>(d.episode[i]), static_cast<int>(d.step[i])) ^ 0x5bd1e995u;
   const SolveResult<float> r = solve<float>(pb, d.warm_start_input_trajectory.data(), 1, o.oracle, Mode::Single);
   d.input_trajectory = r.controls;

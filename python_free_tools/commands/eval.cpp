@@ -83,12 +83,12 @@ MISO_COMMAND(
       sub.add_option("--K-sweep", f->k_sweep, "evaluate at each K (comma separated) and plot cost vs K")->delimiter(',');
       sub.add_option("--models", f->models, "model directory (<dir>/<task>/<method>[-K<K>].safetensors); default: the bundled models");
       sub.add_option("--episodes", f->episodes, "test episodes")->capture_default_str();
-      sub.add_option("--episode-seed", f->first_seed, "seed of the first test episode (training data uses lower seeds)")->capture_default_str();
+      sub.add_option("--seed,--episode-seed", f->first_seed, "seed of the first test episode (training data uses lower seeds)")->capture_default_str();
       sub.add_option("--steps", f->steps, "steps per episode (0: the task's default)");
       sub.add_option("--perturb-sigma", f->sigma, "std of the perturbation baselines' noise")->capture_default_str();
       sub.add_option("--json", f->json, "write the report here");
       sub.add_option("--svg", f->svg, "write pictures here (argmin heatmap; with --K-sweep the cost-vs-K chart, heatmap beside)");
-      miso::tools::add_solver_flags(sub, f->solver);
+      miso::tools::add_solver_flags(sub, f->solver, "--noise-seed");
       return [f]() {
         miso::EvalOptions o;
         o.task = f->task;

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <sys/stat.h>
+#include <unistd.h>
 
 namespace {
 
@@ -14,7 +15,8 @@ std::string tmp(const std::string& n) { return ::testing::TempDir() + "/cli_" + 
 
 // Runs miso with args; returns the exit status and fills out with stdout+stderr.
 int run(const std::string& args, std::string* out = nullptr) {
-  const std::string log = tmp("log.txt");
+  static int calls = 0;  // ctest runs the tests of this file as parallel processes: one log per call
+  const std::string log = tmp("log_" + std::to_string(::getpid()) + "_" + std::to_string(calls++) + ".txt");
   const int rc = std::system((std::string(MISO_BIN) + " " + args + " > " + log + " 2>&1").c_str());
   if (out) {
     std::ifstream in(log);
@@ -44,6 +46,8 @@ TEST(Cli, SampleSolveRolloutDatagenEval) {
   std::string text;
   ASSERT_EQ(run("rollout --task cartpole --episodes 3 --seed 7 --json " + tmp("r.json"), &text), 0);
   EXPECT_NE(text.find("mean cost"), std::string::npos) << text;
+  for (const char* leftover : {"d.safetensors", "d.safetensors.partial", "d.safetensors.partial.json"})
+    std::remove(tmp(leftover).c_str());
   ASSERT_EQ(run("datagen --task toy --episodes 4 --out " + tmp("d.safetensors")), 0);
   EXPECT_TRUE(exists(tmp("d.safetensors")));
   ASSERT_EQ(run("eval --task cartpole --methods warm-start,warm-start-perturb,oracle --K 4 --episodes 2 --json " + tmp("e.json"), &text), 0);
@@ -60,10 +64,10 @@ TEST(Cli, BadInputExitsNonZeroNamingTheField) {
       {R"({"task": "cartpole", "problems": [)", "malformed JSON"},
   };
   for (const auto& c : cases) {
-    write(tmp("bad.json"), c.doc);
+    write(tmp("bad_" + std::to_string(::getpid()) + ".json"), c.doc);
     std::remove(tmp("never.json").c_str());
     std::string text;
-    EXPECT_EQ(run("solve --task cartpole --problems " + tmp("bad.json") + " --out " + tmp("never.json"), &text), 2) << c.doc;
+    EXPECT_EQ(run("solve --task cartpole --problems " + tmp("bad_" + std::to_string(::getpid()) + ".json") + " --out " + tmp("never.json"), &text), 2) << c.doc;
     EXPECT_NE(text.find(c.needle), std::string::npos) << "expected '" << c.needle << "' in: " << text;
     EXPECT_FALSE(exists(tmp("never.json")));
   }

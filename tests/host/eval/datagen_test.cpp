@@ -12,7 +12,12 @@
 namespace miso {
 namespace {
 
-std::string tmp(const std::string& name) { return ::testing::TempDir() + "/datagen_" + name + ".safetensors"; }
+// A fresh output path: leftovers of an earlier run (final, partial or sidecar file) are removed.
+std::string tmp(const std::string& name) {
+  const std::string p = ::testing::TempDir() + "/datagen_" + name + ".safetensors";
+  for (const std::string& f : {p, p + ".partial", p + ".partial.json"}) std::remove(f.c_str());
+  return p;
+}
 
 void expect_same(const io::Dataset& a, const io::Dataset& b) {
   ASSERT_EQ(a.n, b.n);
@@ -64,12 +69,13 @@ TEST_P(Datagen, ResumeAfterInterruptionEqualsOneRun) {
 TEST_P(Datagen, ShardsMergeToTheWhole) {
   const std::string task = GetParam();
   const auto whole = small(task, tmp(task + "_w2"), 0, 5);
+  const std::string s0 = tmp(task + "_s0"), s1 = tmp(task + "_s1"), merged = tmp(task + "_merged");
   ASSERT_TRUE(run_datagen(whole));
-  ASSERT_TRUE(run_datagen(small(task, tmp(task + "_s1"), 3, 5)));
-  ASSERT_TRUE(run_datagen(small(task, tmp(task + "_s0"), 0, 3)));
-  merge_datasets({tmp(task + "_s1"), tmp(task + "_s0")}, tmp(task + "_merged"));
-  expect_same(io::load_dataset(whole.out), io::load_dataset(tmp(task + "_merged")));
-  EXPECT_THROW(merge_datasets({tmp(task + "_s0"), tmp(task + "_w2")}, tmp(task + "_bad")), Error);  // overlap
+  ASSERT_TRUE(run_datagen(small(task, s1, 3, 5)));
+  ASSERT_TRUE(run_datagen(small(task, s0, 0, 3)));
+  merge_datasets({s1, s0}, merged);
+  expect_same(io::load_dataset(whole.out), io::load_dataset(merged));
+  EXPECT_THROW(merge_datasets({s0, whole.out}, tmp(task + "_bad")), Error);  // overlap
 }
 
 INSTANTIATE_TEST_SUITE_P(Tasks, Datagen, ::testing::Values("cartpole", "reacher", "driving"));

@@ -69,7 +69,7 @@ int select_candidate(const typename Task::Params& p, const Selection<S>& sel, co
     c.controls = r.controls.data() + i * H * NU;
     c.states = r.states.data() + i * (H + 1) * NX;
     c.cost = r.cost[i];
-    c.violation = control_violation<Task, S>(p, c.controls);
+    if (sel.kind != Selection<S>::Kind::MinCost) c.violation = control_violation<Task, S>(p, c.controls);
     const double s = selection_score<Task, S>(sel, c);
     if (std::isfinite(s) && (best < 0 || s < best_score)) { best = k; best_score = s; }
   }

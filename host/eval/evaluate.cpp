@@ -251,20 +251,24 @@ std::vector<EvalRow> eval_sequential(const EvalOptions& o, std::vector<Method>& 
     long long n_sel = 0, not_worse = 0;
     so.on_step = [&](const StepInput& s, const SolveResult<float>& r) {
       check_guarantee(m, r, o.mode, "sequential step " + std::to_string(s.step) + " of episode " + std::to_string(s.episode));
-      // The warm start solved alone at the same state: what the warm-start method would return here.
-      ProblemBatch<float> pb;
-      pb.task = o.task;
-      pb.B = 1;
-      pb.x0.assign(s.x0, s.x0 + sh.nx);
-      pb.reference.assign(s.reference, s.reference + (sh.horizon + 1) * sh.nx);
-      pb.ids = {step_stream_id(o.first_seed + s.episode, s.step)};
-      const std::vector<float> ws(s.ws_controls, s.ws_controls + sh.horizon * sh.nu);
-      const auto alone = solve<float>(pb, ws.data(), 1, o.online, o.mode);
+      // The warm start solved alone at the same state: what the warm-start method would return here
+      // (for the warm-start method itself, that is this very solve).
+      double alone_cost = r.selected_cost(0);
+      if (m.name != "warm-start") {
+        ProblemBatch<float> pb;
+        pb.task = o.task;
+        pb.B = 1;
+        pb.x0.assign(s.x0, s.x0 + sh.nx);
+        pb.reference.assign(s.reference, s.reference + (sh.horizon + 1) * sh.nx);
+        pb.ids = {step_stream_id(o.first_seed + s.episode, s.step)};
+        const std::vector<float> ws(s.ws_controls, s.ws_controls + sh.horizon * sh.nu);
+        alone_cost = solve<float>(pb, ws.data(), 1, o.online, o.mode).selected_cost(0);
+      }
       std::lock_guard<std::mutex> lock(mu);
       if (counts.empty()) counts.assign(r.K, 0);
       ++counts[r.selected[0]];
       ++n_sel;
-      not_worse += r.selected_cost(0) <= alone.selected_cost(0);
+      not_worse += r.selected_cost(0) <= alone_cost;
     };
     const SequentialSummary sum = run_sequential(so);
     std::vector<double> values;

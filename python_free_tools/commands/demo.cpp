@@ -6,6 +6,7 @@
 #include <sys/stat.h>
 
 #include "command_registry.hpp"
+#include "eval_table.hpp"
 #include "miso/error.hpp"
 #include "miso/evaluate.hpp"
 #include "miso/nn/model.hpp"
@@ -17,9 +18,6 @@
 #include "miso/warm_start.hpp"
 #include "plot/svg.hpp"
 
-namespace miso::tools {
-void print_eval_table(const EvalReport& r, std::FILE* out);
-}
 
 namespace {
 

@@ -4,6 +4,7 @@
 #include <iostream>
 
 #include "command_registry.hpp"
+#include "eval_table.hpp"
 #include "miso/error.hpp"
 #include "miso/evaluate.hpp"
 #include "miso/problem_file.hpp"

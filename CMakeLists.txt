@@ -22,6 +22,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
+include(GNUInstallDirs)
 
 # Include roots are links named after the layer, so "#include "kernels/..."" works from above while
 # host/ code cannot reach "cuda/..." (no include root exposes it).
@@ -53,11 +54,14 @@ if(MISO_WITH_CUDA)
 endif()
 message(STATUS "miso: CUDA backend ${MISO_WITH_CUDA} (MISO_CUDA=${MISO_CUDA})")
 
+if(MISO_BUILD_TESTS)
+  enable_testing()  # before python_free_tools/: its examples/ add their own tests
+endif()
 add_subdirectory(python_free_tools)
 if(MISO_BUILD_TESTS)
-  enable_testing()
   add_subdirectory(tests)
 endif()
 if(MISO_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+include(host/cmake/install.cmake)

@@ -7,8 +7,10 @@ endforeach()
 
 add_library(miso_host STATIC ${MISO_HOST_SOURCES})
 target_include_directories(miso_host
-  PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
-  PUBLIC ${MISO_INCLUDE_ROOTS}/host)
+  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<BUILD_INTERFACE:${MISO_INCLUDE_ROOTS}/host>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+set_target_properties(miso_host PROPERTIES EXPORT_NAME miso)
+add_library(miso::miso ALIAS miso_host)
 target_link_libraries(miso_host PUBLIC miso_kernels Eigen3::Eigen OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json)
 target_compile_options(miso_host PRIVATE -Wall -Wextra)
 # Bit-for-bit determinism and CPU/GPU agreement: no fast-math contractions on the host.

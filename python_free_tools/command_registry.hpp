@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include "miso/task_registry.hpp"
+
 namespace miso::tools {
 
 struct Command {
@@ -17,6 +19,9 @@ struct Command {
 };
 
 std::vector<Command>& command_list();
+
+//! Help text of a --task option: the tasks registered when the tool started (user tasks included).
+inline std::string task_option_help() { return "task, one of: " + ::miso::registered_task_list(); }
 
 struct CommandRegistrar {
   explicit CommandRegistrar(Command c) { command_list().push_back(std::move(c)); }

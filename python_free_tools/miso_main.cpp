@@ -1,45 +1,5 @@
-// The `miso` tool: dispatches to the subcommands registered in commands/*.cpp.
-#include <algorithm>
-#include <exception>
-#include <iostream>
+// The `miso` tool: the built-in tasks only (a program with its own tasks registers them and calls
+// miso::run_tool itself; python_free_tools/examples/unicycle/unicycle_main.cpp).
+#include "miso/tool.hpp"
 
-#include "command_registry.hpp"
-
-#if defined(MISO_HAS_CUDA)
-#include "cuda/solvers/solve.h"
-#endif
-
-namespace miso::tools {
-std::vector<Command>& command_list() {
-  static std::vector<Command> list;
-  return list;
-}
-}  // namespace miso::tools
-
-int main(int argc, char** argv) {
-  using namespace miso::tools;
-#if defined(MISO_HAS_CUDA)
-  miso::cuda::register_backend();  // --backend cuda: plugs the GPU solvers into miso::solve
-#endif
-  CLI::App app{"miso: learning multiple initial solutions for trajectory optimization"};
-  app.require_subcommand(1);
-  auto& cmds = command_list();
-  std::sort(cmds.begin(), cmds.end(), [](const Command& a, const Command& b) { return a.name < b.name; });
-  std::function<int()> action;
-  for (auto& c : cmds) {
-    CLI::App* sub = app.add_subcommand(c.name, c.help);
-    auto act = c.setup(*sub);
-    sub->callback([&action, act]() { action = act; });
-  }
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e);
-  }
-  try {
-    return action ? action() : 0;
-  } catch (const std::exception& e) {
-    std::cerr << "miso: error: " << e.what() << "\n";
-    return 2;
-  }
-}
+int main(int argc, char** argv) { return miso::run_tool(argc, argv); }

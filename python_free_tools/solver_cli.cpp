@@ -2,7 +2,7 @@
 #include "solver_cli.hpp"
 
 #include "miso/error.hpp"
-#include "miso/tasks.hpp"
+#include "miso/task_registry.hpp"
 
 namespace miso::tools {
 

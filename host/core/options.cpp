@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "miso/error.hpp"
+#include "miso/task_registry.hpp"
 
 namespace miso {
 
@@ -31,11 +32,7 @@ Mode parse_mode(const std::string& name) {
 
 std::string mode_name(Mode m) { return m == Mode::Single ? "single" : "multiple"; }
 
-Optimizer default_optimizer(const std::string& task) {
-  if (task == "reacher") return Optimizer::Mppi;
-  if (task == "driving") return Optimizer::Ilqr;
-  return Optimizer::BoxDdp;
-}
+Optimizer default_optimizer(const std::string& task) { return find_task(task).traits.optimizer; }
 
 SolverOptions online_preset(const std::string&, Optimizer o) {
   SolverOptions s;

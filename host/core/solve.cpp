@@ -1,13 +1,12 @@
-// miso::solve and friends (miso/solve.hpp): validation, then the per-task CPU driver in
-// host/core/solve_task.hpp. Instantiated for float (default) and double (tests).
+// miso::solve and friends (miso/solve.hpp): validation, then the registered task's solve (its CPU
+// driver is host/core/solve_task.hpp, instantiated by miso/register_task.hpp). float and double.
 #include "miso/solve.hpp"
 
 #include <cmath>
 
-#include "host/core/solve_task.hpp"
 #include "miso/backend.hpp"
 #include "miso/error.hpp"
-#include "miso/tasks.hpp"
+#include "miso/task_registry.hpp"
 
 namespace miso {
 
@@ -55,35 +54,22 @@ SolveResult<S> solve(const ProblemBatch<S>& pb, const S* candidates, int K, cons
   MISO_CHECK(selection.kind != Selection<S>::Kind::Custom || static_cast<bool>(selection.score),
              "custom selection needs a score function");
   MISO_CHECK(std::isfinite(selection.beta) && selection.beta >= 0, "selection beta must be finite and >= 0");
-  if (backend == Backend::Cuda) {  // registered from above by miso::cuda::register_backend() (miso/backend.hpp)
-    const CudaSolveFn<S> cuda_solve = registered_cuda_solve<S>();
-    MISO_CHECK(cuda_solve != nullptr, "the CUDA backend is not registered: build miso with CUDA and call "
+  const TaskEntry& task = find_task(pb.task);
+  if (backend == Backend::Cuda) {  // filled from above by miso::cuda::register_backend() (miso/backend.hpp)
+    if (const TaskSolveFn<S> f = task.template cuda_solve<S>()) return f(pb, candidates, K, options, mode, selection);
+    MISO_CHECK(registered_cuda_solve<S>() != nullptr, "the CUDA backend is not registered: build miso with CUDA and call "
                "miso::cuda::register_backend() first (or use backend cpu)");
-    return cuda_solve(pb, candidates, K, options, mode, selection);
+    throw Error("task '" + pb.task + "' has no CUDA solve: instantiate it for the GPU with miso::cuda::register_task<Task>() "
+                "(cuda/include/miso/cuda/register_task.cuh), or use backend cpu");
   }
-  return with_task(pb.task, [&](auto t) {
-    using T = decltype(t);
-    return host::solve_task<T, S>(typename T::Params{}, pb, candidates, K, options, mode, selection);
-  });
+  return task.template solve<S>()(pb, candidates, K, options, mode, selection);
 }
 
 template <class S>
 void evaluate_candidates(const ProblemBatch<S>& pb, const S* candidates, int K, S* states, S* costs) {
   validate(pb);
   validate_candidates(pb, candidates, K);
-  with_task(pb.task, [&](auto t) {
-    using T = decltype(t);
-    constexpr int NX = T::NX, NU = T::NU, H = T::H;
-    const typename T::Params p{};
-    const long long n = static_cast<long long>(pb.B) * K;
-#pragma omp parallel for schedule(static)
-    for (long long i = 0; i < n; ++i) {
-      const long long b = i / K;
-      S ua[H * NU];
-      costs[i] = host::rollout<T, S>(p, pb.x0.data() + b * NX, pb.reference.data() + b * (H + 1) * NX,
-                                     candidates + i * H * NU, ua, states + i * (H + 1) * NX);
-    }
-  });
+  find_task(pb.task).template rollout<S>()(pb, candidates, K, states, costs);
 }
 
 #define MISO_INSTANTIATE_SOLVE(S)                                                                              \

@@ -13,6 +13,7 @@
 #include "host/solvers/common.hpp"
 #include "host/solvers/ilqr.hpp"
 #include "host/solvers/mppi.hpp"
+#include "kernels/tasks/violation.hpp"
 #include "miso/error.hpp"
 #include "miso/solve.hpp"
 
@@ -30,20 +31,6 @@ int run_optimizer(const typename Task::Params& p, const SolverOptions& o, const 
   throw Error("unknown optimizer");
 }
 
-//! Distance of the controls outside the task's control box, summed.
-template <class Task, class S>
-double control_violation(const typename Task::Params& p, const S* u /*(H,NU)*/) {
-  S lb[Task::NU], ub[Task::NU];
-  Task::template control_bounds<S>(p, lb, ub);
-  double v = 0;
-  for (int t = 0; t < Task::H; ++t)
-    for (int j = 0; j < Task::NU; ++j) {
-      const double uj = u[t * Task::NU + j];
-      v += std::max(0.0, uj - double(ub[j])) + std::max(0.0, double(lb[j]) - uj);
-    }
-  return v;
-}
-
 template <class Task, class S>
 double selection_score(const Selection<S>& sel, const CandidateView<S>& c) {
   switch (sel.kind) {
@@ -56,7 +43,7 @@ double selection_score(const Selection<S>& sel, const CandidateView<S>& c) {
 
 //! Λ over candidates [b*K, b*K+K) of r; ties go to the lowest index; returns -1 if none is finite.
 template <class Task, class S>
-int select_candidate(const typename Task::Params& p, const Selection<S>& sel, const SolveResult<S>& r, int b) {
+int select_candidate(const typename Task::Params& p, const Selection<S>& sel, const SolveResult<S>& r, const S* ref, int b) {
   constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
   int best = -1;
   double best_score = std::numeric_limits<double>::infinity();
@@ -69,7 +56,7 @@ int select_candidate(const typename Task::Params& p, const Selection<S>& sel, co
     c.controls = r.controls.data() + i * H * NU;
     c.states = r.states.data() + i * (H + 1) * NX;
     c.cost = r.cost[i];
-    if (sel.kind != Selection<S>::Kind::MinCost) c.violation = control_violation<Task, S>(p, c.controls);
+    if (sel.kind != Selection<S>::Kind::MinCost) c.violation = selection_violation<Task, S>(p, c.controls, c.states, ref);
     const double s = selection_score<Task, S>(sel, c);
     if (std::isfinite(s) && (best < 0 || s < best_score)) { best = k; best_score = s; }
   }
@@ -142,13 +129,14 @@ SolveResult<S> solve_task(const typename Task::Params& p, const ProblemBatch<S>&
       if (!error) error = std::current_exception();
     }
   };
+  auto ref_of = [&](int b) { return pb.reference.data() + static_cast<size_t>(b) * (H + 1) * NX; };
   if (mode == Mode::Multiple) {
 #pragma omp parallel for schedule(dynamic)
     for (long long i = 0; i < static_cast<long long>(n); ++i) guarded(static_cast<size_t>(i));
     if (error) std::rethrow_exception(error);
-    for (int b = 0; b < B; ++b) r.selected[b] = select_candidate<Task, S>(p, sel, r, b);
+    for (int b = 0; b < B; ++b) r.selected[b] = select_candidate<Task, S>(p, sel, r, ref_of(b), b);
   } else {
-    for (int b = 0; b < B; ++b) r.selected[b] = select_candidate<Task, S>(p, sel, r, b);
+    for (int b = 0; b < B; ++b) r.selected[b] = select_candidate<Task, S>(p, sel, r, ref_of(b), b);
 #pragma omp parallel for schedule(dynamic)
     for (int b = 0; b < B; ++b)
       if (r.selected[b] >= 0) guarded(static_cast<size_t>(b) * K + r.selected[b]);

@@ -1,31 +1,17 @@
-// Warm starts (miso/warm_start.hpp): shift by one step and zero-pad; driving re-simulates from x0
-// with nuPlan's clipping (spec/reference.md §2.3).
+// Warm starts (miso/warm_start.hpp): the registered task's shift (miso/register_task.hpp: shift by
+// one step and zero-pad; tasks with resimulate_warm_start, e.g. driving, roll out from x0).
 #include "miso/warm_start.hpp"
 
 #include <algorithm>
 
-#include "host/solvers/common.hpp"
 #include "miso/error.hpp"
-#include "miso/tasks.hpp"
+#include "miso/task_registry.hpp"
 
 namespace miso {
 
 template <class S>
 void shift_warm_start(const std::string& task, const S* prev_u, const S* prev_x, const S* x0, S* ws_u, S* ws_x) {
-  with_task(task, [&](auto t) {
-    using T = decltype(t);
-    constexpr int NX = T::NX, NU = T::NU, H = T::H;
-    std::copy(prev_u + NU, prev_u + H * NU, ws_u);
-    std::fill(ws_u + (H - 1) * NU, ws_u + H * NU, S(0));
-    if constexpr (std::is_same_v<T, DrivingTask>) {
-      const typename T::Params p{};
-      std::vector<S> ref((H + 1) * NX, S(0));  // the cost is not needed, only the states
-      host::rollout<T, S>(p, x0, ref.data(), ws_u, ws_u, ws_x);
-    } else {
-      std::copy(prev_x + NX, prev_x + (H + 1) * NX, ws_x);
-      std::fill(ws_x + H * NX, ws_x + (H + 1) * NX, S(0));
-    }
-  });
+  find_task(task).template warm_start<S>()(prev_u, prev_x, x0, ws_u, ws_x);
 }
 
 template <class S>

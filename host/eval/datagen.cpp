@@ -13,7 +13,7 @@
 #include "miso/progress.hpp"
 #include "miso/sequential.hpp"
 #include "miso/solve.hpp"
-#include "miso/tasks.hpp"
+#include "miso/task_registry.hpp"
 
 namespace miso {
 

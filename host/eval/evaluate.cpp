@@ -14,7 +14,7 @@
 #include "miso/progress.hpp"
 #include "miso/sequential.hpp"
 #include "miso/solve.hpp"
-#include "miso/tasks.hpp"
+#include "miso/task_registry.hpp"
 #include "miso/warm_start.hpp"
 
 namespace miso {
@@ -42,6 +42,10 @@ std::string model_path(const std::string& dir, const std::string& task, const st
 }
 
 namespace {
+
+Selection<float> selection_of(const EvalOptions& o) {
+  return violation_selection<float>(o.violation_beta >= 0 ? o.violation_beta : find_task(o.task).traits.violation_beta);
+}
 
 // B instances: x0 (B,NX), reference (B,H+1,NX), warm start (B,H,NU) and (B,H+1,NX), stream ids (B).
 struct Instances {
@@ -145,11 +149,22 @@ ProblemBatch<float> batch_of(const std::string& task, const Instances& in) {
 }
 
 // Checks MISO*'s guarantee for one solve against the warm-start candidate (index 0) of that solve.
-void check_guarantee(const Method& m, const SolveResult<float>& r, Mode mode, const std::string& where) {
+// Under a violation selection the guarantee is on Λ's score (multiple mode), not on J alone.
+void check_guarantee(const Method& m, const SolveResult<float>& r, const float* refs /*(B,H+1,NX)*/, const EvalOptions& o,
+                     const std::string& where) {
   if (!m.with_warm_start) return;
+  const Selection<float> selection = selection_of(o);
+  const TaskViolationFn<float> violation = find_task(o.task).violation<float>();
+  const size_t per_u = static_cast<size_t>(r.H) * r.nu, per_x = static_cast<size_t>(r.H + 1) * r.nx;
+  auto score = [&](int b, size_t i) {
+    if (selection.kind == Selection<float>::Kind::MinCost) return double(r.cost[i]);
+    return double(r.cost[i]) + selection.beta * violation(r.controls.data() + i * per_u, r.states.data() + i * per_x,
+                                                          refs + b * per_x);
+  };
   for (int b = 0; b < r.B; ++b) {
     const size_t sel = static_cast<size_t>(b) * r.K + r.selected[b], ws = static_cast<size_t>(b) * r.K;
-    const bool ok = mode == Mode::Multiple ? r.cost[sel] <= r.cost[ws] : r.initial_cost[sel] <= r.initial_cost[ws];
+    const bool ok = o.mode == Mode::Multiple ? score(b, sel) <= score(b, ws)
+                    : selection.kind != Selection<float>::Kind::MinCost || r.initial_cost[sel] <= r.initial_cost[ws];
     MISO_CHECK(ok, m.name, ": the warm-start guarantee failed at ", where, " instance ", b, " (selected ", r.cost[sel],
                " vs warm start ", r.cost[ws], "): this is a bug");
   }
@@ -201,13 +216,13 @@ Instances logged_instances(const EvalOptions& o, const TaskShape& sh) {
 std::vector<EvalRow> eval_one_off(const EvalOptions& o, std::vector<Method>& methods, const TaskShape& sh) {
   const Instances in = logged_instances(o, sh);
   const ProblemBatch<float> pb = batch_of(o.task, in);
-  const auto ws_result = solve<float>(pb, in.ws_u.data(), 1, o.online, o.mode);
+  const auto ws_result = solve<float>(pb, in.ws_u.data(), 1, o.online, o.mode, selection_of(o));
   std::vector<EvalRow> rows;
   for (const Method& m : methods) {
     int K = 0;
     const std::vector<float> c = candidates_for(m, in, sh.horizon, sh.nu, K);
-    const auto r = solve<float>(pb, c.data(), K, m.oracle ? o.oracle : o.online, o.mode);
-    check_guarantee(m, r, o.mode, "one-off");
+    const auto r = solve<float>(pb, c.data(), K, m.oracle ? o.oracle : o.online, o.mode, selection_of(o));
+    check_guarantee(m, r, pb.reference.data(), o, "one-off");
     std::vector<double> values(in.B);
     std::vector<int> counts(K, 0);
     long long not_worse = 0;
@@ -232,6 +247,7 @@ std::vector<EvalRow> eval_sequential(const EvalOptions& o, std::vector<Method>& 
     so.steps = o.steps;
     so.solver = m.oracle ? o.oracle : o.online;
     so.mode = o.mode;
+    so.violation_beta = o.violation_beta;
     so.progress = o.progress;
     so.include_warm_start = m.with_warm_start || m.name == "warm-start" || m.name == "oracle";
     if (m.name != "warm-start" && m.name != "oracle")
@@ -250,7 +266,8 @@ std::vector<EvalRow> eval_sequential(const EvalOptions& o, std::vector<Method>& 
     std::vector<int> counts;
     long long n_sel = 0, not_worse = 0;
     so.on_step = [&](const StepInput& s, const SolveResult<float>& r) {
-      check_guarantee(m, r, o.mode, "sequential step " + std::to_string(s.step) + " of episode " + std::to_string(s.episode));
+      const std::vector<float> ref(s.reference, s.reference + (sh.horizon + 1) * sh.nx);
+      check_guarantee(m, r, ref.data(), o, "sequential step " + std::to_string(s.step) + " of episode " + std::to_string(s.episode));
       // The warm start solved alone at the same state: what the warm-start method would return here
       // (for the warm-start method itself, that is this very solve).
       double alone_cost = r.selected_cost(0);
@@ -262,7 +279,7 @@ std::vector<EvalRow> eval_sequential(const EvalOptions& o, std::vector<Method>& 
         pb.reference.assign(s.reference, s.reference + (sh.horizon + 1) * sh.nx);
         pb.ids = {step_stream_id(o.first_seed + s.episode, s.step)};
         const std::vector<float> ws(s.ws_controls, s.ws_controls + sh.horizon * sh.nu);
-        alone_cost = solve<float>(pb, ws.data(), 1, o.online, o.mode).selected_cost(0);
+        alone_cost = solve<float>(pb, ws.data(), 1, o.online, o.mode, selection_of(o)).selected_cost(0);
       }
       std::lock_guard<std::mutex> lock(mu);
       if (counts.empty()) counts.assign(r.K, 0);

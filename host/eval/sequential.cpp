@@ -8,19 +8,12 @@
 #include "miso/error.hpp"
 #include "miso/progress.hpp"
 #include "miso/solve.hpp"
-#include "miso/tasks.hpp"
+#include "miso/task_registry.hpp"
 #include "miso/warm_start.hpp"
 
 namespace miso {
 
-int default_episode_steps(const std::string& task) {
-  if (task == "cartpole") return 50;
-  if (task == "reacher") return 250;
-  if (task == "driving") return 150;
-  if (task == "toy") return 5;
-  task_shape(task);  // unknown task: throws
-  return 0;
-}
+int default_episode_steps(const std::string& task) { return find_task(task).traits.episode_steps; }
 
 void mean_and_se(const std::vector<double>& v, double* mean, double* se) {
   const double n = static_cast<double>(v.size());
@@ -51,6 +44,8 @@ EpisodeLog run_episode(const SequentialOptions& o, int e, const TaskShape& sh, i
   std::vector<double> sol_u(H * NU), sol_x((H + 1) * NX);
   ProblemBatch<float> pb;
   pb.task = o.task;
+  const Selection<float> selection =
+      violation_selection<float>(o.violation_beta >= 0 ? o.violation_beta : find_task(o.task).traits.violation_beta);
   pb.B = 1;
   pb.ids = {0};
   for (int s = 0; s < steps; ++s) {
@@ -73,7 +68,7 @@ EpisodeLog run_episode(const SequentialOptions& o, int e, const TaskShape& sh, i
     pb.x0.assign(x0.begin(), x0.end());
     pb.reference.assign(ref.begin(), ref.end());
     const std::vector<float> cf(cands.begin(), cands.end());
-    const SolveResult<float> r = solve<float>(pb, cf.data(), K, o.solver, o.mode);
+    const SolveResult<float> r = solve<float>(pb, cf.data(), K, o.solver, o.mode, selection);
     const float* u = r.selected_controls(0);
     const float* x = r.selected_states(0);
     for (int i = 0; i < H * NU; ++i) sol_u[i] = u[i];

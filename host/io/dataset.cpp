@@ -5,7 +5,7 @@
 
 #include "host/io/safetensors.hpp"
 #include "miso/error.hpp"
-#include "miso/tasks.hpp"
+#include "miso/task_registry.hpp"
 
 namespace miso::io {
 

@@ -5,7 +5,7 @@
 
 #include "miso/atomic_file.hpp"
 #include "miso/error.hpp"
-#include "miso/tasks.hpp"
+#include "miso/task_registry.hpp"
 
 namespace miso {
 
@@ -78,7 +78,8 @@ ProblemFile parse_problem_file(const json& doc, const std::string& source) {
       for (int t = 1; t <= H; ++t)
         for (int i = 0; i < NX; ++i) ref[t * NX + i] = ref[i];
     } else {
-      MISO_CHECK(pb.task == "toy" || pb.task == "reacher", at, " needs \"", pb.task == "driving" ? "reference" : "goal",
+      const ReferenceFormat rf = find_task(pb.task).traits.reference_format;
+      MISO_CHECK(rf == ReferenceFormat::GoalOrNothing, at, " needs \"", rf == ReferenceFormat::Trajectory ? "reference" : "goal",
                  "\" for task ", pb.task);
       for (int i = 0; i < (H + 1) * NX; ++i) ref[i] = 0;  // toy: no goal; reacher: cost uses to_target only
     }

@@ -24,7 +24,7 @@ template <class Task, class S>
 LossTerms miso_loss_task(const typename Task::Params& params, LossKind kind, const LossWeights& w, const S* u, const S* u_star,
                          const S* x_star, int B, int K, S* du);
 
-//! The same for a builtin task by name, with the task's default parameters.
+//! The same for a registered task by name (miso/task_registry.hpp), with its default parameters.
 template <class S>
 LossTerms miso_loss(const std::string& task, LossKind kind, const LossWeights& w, const S* u, const S* u_star, const S* x_star,
                     int B, int K, S* du);

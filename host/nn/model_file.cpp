@@ -6,7 +6,7 @@
 
 #include "host/nn/transformer.hpp"
 #include "miso/error.hpp"
-#include "miso/tasks.hpp"
+#include "miso/task_registry.hpp"
 
 namespace miso::nn {
 
@@ -32,12 +32,11 @@ LossKind parse_loss_kind(const std::string& s) {
 
 LossWeights default_loss_weights(const std::string& task, LossKind kind) {
   LossWeights w;
-  double pd = 0;
-  if (task == "reacher") { w.ctrl = 100.0; w.state = 0.0; pd = 0.1; }
-  else if (task == "cartpole") { w.ctrl = 1.0; w.state = 0.01; pd = 0.01; }
-  else if (task == "driving") { w.ctrl = 5.0; w.state = 0.005; pd = 0.1; }
-  else if (task == "toy") { w.ctrl = 0.1; w.state = 1.0; w.pd_scale = 1.0; pd = kind == LossKind::Mix ? 0.1 : 1.0; }
-  else task_shape(task);  // throws for unknown tasks
+  const TaskTraits& t = find_task(task).traits;
+  w.ctrl = t.loss_ctrl;
+  w.state = t.loss_state;
+  w.pd_scale = t.loss_pd_scale;
+  const double pd = kind == LossKind::Mix && t.loss_pd_mix >= 0 ? t.loss_pd_mix : t.loss_pd;
   w.pd = (kind == LossKind::Pd || kind == LossKind::Mix) ? pd : 0.0;
   return w;
 }
@@ -194,7 +193,7 @@ Model model_from_safetensors(const io::SafeTensors& st, const std::string& what,
     }
     check_config(m.config);
     const TaskShape ts = task_shape(m.task);
-    if (m.task != "toy")
+    if (!find_task(m.task).traits.toy_network)
       MISO_CHECK(m.config.src_dim == ts.nx + ts.nu && m.config.src_len == ts.horizon && m.config.out_dim == ts.nu,
                  "architecture (src_dim ", m.config.src_dim, ", src_len ", m.config.src_len, ", out_dim ", m.config.out_dim,
                  ") does not fit task '", m.task, "'");

@@ -6,7 +6,8 @@
 #include "host/nn/scaler.hpp"
 #include "kernels/common/math.hpp"
 #include "miso/error.hpp"
-#include "miso/tasks.hpp"
+#include "kernels/common/math.hpp"
+#include "miso/task_registry.hpp"
 
 namespace miso::nn {
 
@@ -24,10 +25,12 @@ std::vector<float> predict_candidates(const Model& model, const float* x0s, cons
   const TaskShape ts = task_shape(model.task);
   const int nx = ts.nx, nu = ts.nu, H = ts.horizon, K = model.candidates();
   std::vector<float> src;
-  if (model.task == "cartpole") {
-    // The reference wraps theta of the goal and the warm-start states before predicting (§2.3).
+  const TaskEntry& task = find_task(model.task);
+  if (task.traits.wrap_angle_features) {
+    // The cart-pole reference wraps theta of the goal and the warm-start states before predicting (§2.3).
     std::vector<float> r(refs, refs + static_cast<size_t>(B) * (H + 1) * nx), w(ws_states, ws_states + r.size());
-    for (size_t i = 2; i < r.size(); i += nx) {
+    for (size_t i = 0; i < r.size(); ++i) {
+      if (!task.is_angle[i % nx]) continue;
       r[i] = static_cast<float>(km::wrap_angle(static_cast<double>(r[i])));
       w[i] = static_cast<float>(km::wrap_angle(static_cast<double>(w[i])));
     }

@@ -6,7 +6,7 @@
 #include <cmath>
 
 #include "miso/error.hpp"
-#include "miso/tasks.hpp"
+#include "miso/task_registry.hpp"
 
 namespace miso::nn {
 
@@ -47,7 +47,7 @@ void build_features(const std::string& task, const Scalers& s, const Transformer
   const TaskShape ts = task_shape(task);
   const int nx = ts.nx, nu = ts.nu, H = ts.horizon;
   MISO_CHECK(cfg.src_len == H, "build_features: model src_len ", cfg.src_len, " != task horizon ", H);
-  if (task == "toy") {  // §10: the input is zeros
+  if (find_task(task).traits.toy_network) {  // §10: the input is zeros
     std::fill(src, src + static_cast<size_t>(B) * H * cfg.src_dim, 0.f);
     return;
   }

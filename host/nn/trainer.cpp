@@ -11,18 +11,13 @@
 #include "host/nn/scaler.hpp"
 #include "host/nn/transformer.hpp"
 #include "miso/error.hpp"
-#include "miso/tasks.hpp"
+#include "miso/task_registry.hpp"
 
 namespace miso::nn {
 
 using nlohmann::json;
 
-double default_learning_rate(const std::string& task) {
-  if (task == "reacher") return 1e-3;
-  if (task == "driving") return 1e-4;
-  task_shape(task);
-  return 3e-4;  // cart-pole, toy
-}
+double default_learning_rate(const std::string& task) { return find_task(task).traits.learning_rate; }
 
 namespace {
 

@@ -6,7 +6,7 @@
 
 #include "kernels/common/philox.hpp"
 #include "miso/error.hpp"
-#include "miso/tasks.hpp"
+#include "miso/task_registry.hpp"
 
 namespace miso::nn {
 
@@ -17,7 +17,7 @@ TransformerConfig default_config(const std::string& task, int K) {
   c.src_len = s.horizon;
   c.out_dim = s.nu;
   c.K = K;
-  if (task == "toy") {  // §10: 1 layer, 1 head, width 1, no dropout, tanh outputs
+  if (find_task(task).traits.toy_network) {  // §10: 1 layer, 1 head, width 1, no dropout, tanh outputs
     c.n_layer = 1;
     c.n_head = 1;
     c.n_embd = 1;

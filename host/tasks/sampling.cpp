@@ -1,63 +1,16 @@
-// sample_problem per task (miso/sampling.hpp).
+// sample_problem(s) (miso/sampling.hpp): the registered task's sampler (built-ins: host/tasks/builtin_tasks.cpp).
 #include "miso/sampling.hpp"
 
 #include <cmath>
 #include <vector>
 
-#include "host/core/numpy_random.hpp"
-#include "host/tasks/driving_scenario.hpp"
 #include "miso/error.hpp"
-#include "miso/tasks.hpp"
+#include "miso/task_registry.hpp"
 
 namespace miso {
 
-namespace {
-
-double round2(double v) { return std::nearbyint(v * 100.0) / 100.0; }  // np.round(v, 2): half to even
-
-// boxddp_utils.generate_combination: np.random.seed(seed), five uniforms rounded to 2 decimals, float32.
-void sample_cartpole(std::uint64_t seed, double* x0, double* ref) {
-  host::NumpyLegacyRandom rng(static_cast<std::uint32_t>(seed));
-  const double pi = km::kPi;
-  x0[0] = float(round2(rng.uniform(-2, 2)));
-  x0[1] = float(round2(rng.uniform(-1, 1)));
-  x0[2] = float(round2(rng.uniform(-pi / 2, pi / 2)));
-  x0[3] = float(round2(rng.uniform(-pi / 4, pi / 4)));
-  const double goal = float(round2(rng.uniform(-2, 2)));
-  for (int t = 0; t <= CartpoleTask::H; ++t) {
-    ref[t * 4 + 0] = goal;
-    ref[t * 4 + 1] = ref[t * 4 + 2] = ref[t * 4 + 3] = 0;
-  }
-}
-
-// dm_control reacher initialize_episode with RandomState(seed): joint angles, then target angle and radius.
-void sample_reacher(std::uint64_t seed, double* x0, double* ref) {
-  host::NumpyLegacyRandom rng(static_cast<std::uint32_t>(seed));
-  const ReacherTask::Params p{};
-  const double th1 = rng.uniform(-km::kPi, km::kPi);
-  const double th2 = rng.uniform(-p.wrist_limit, p.wrist_limit);
-  const double angle = rng.uniform(0, 2 * km::kPi), radius = rng.uniform(0.05, 0.20);
-  const double tx = radius * std::sin(angle), ty = radius * std::cos(angle);
-  double f[2];
-  ReacherTask::finger<double>(p, th1, th2, f);
-  const double obs[6] = {th1, th2, tx - f[0], ty - f[1], 0, 0};
-  for (int i = 0; i < 6; ++i) x0[i] = float(obs[i]);  // MISO stores observations as float32
-  for (int t = 0; t <= ReacherTask::H; ++t)
-    for (int i = 0; i < 6; ++i) ref[t * 6 + i] = i == 0 ? float(tx) : (i == 1 ? float(ty) : 0.0);
-}
-
-}  // namespace
-
 void sample_problem(const std::string& task, std::uint64_t seed, double* x0, double* ref) {
-  if (task == "cartpole") return sample_cartpole(seed, x0, ref);
-  if (task == "reacher") return sample_reacher(seed, x0, ref);
-  if (task == "driving") return host::sample_driving_problem(seed, x0, ref);
-  if (task == "toy") {
-    x0[0] = 0;
-    for (int t = 0; t <= ToyTask::H; ++t) ref[t] = 0;
-    return;
-  }
-  task_shape(task);  // throws the unknown-task error
+  find_task(task).sample_problem(seed, x0, ref);
 }
 
 template <class S>

@@ -1,3 +1,4 @@
 # Sources of host/tasks (listed explicitly).
 list(APPEND MISO_HOST_SOURCES ${CMAKE_CURRENT_LIST_DIR}/driving_scenario.cpp)
 list(APPEND MISO_HOST_SOURCES ${CMAKE_CURRENT_LIST_DIR}/sampling.cpp)
+list(APPEND MISO_HOST_SOURCES ${CMAKE_CURRENT_LIST_DIR}/builtin_tasks.cpp)

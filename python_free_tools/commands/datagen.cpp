@@ -40,10 +40,10 @@ MISO_COMMAND(
     "interruption. Subcommand `merge` joins shards made with disjoint --seed-range.",
     [](CLI::App& sub) {
       auto f = std::make_shared<DatagenFlags>();
-      sub.add_option("--task", f->task, "toy | cartpole | reacher | driving");
+      sub.add_option("--task", f->task, ::miso::tools::task_option_help());
       sub.add_option("--episodes", f->episodes, "episodes with seeds 0..N-1 (or use --seed-range)");
       sub.add_option("--seed-range", f->seed_range, "episode seeds A:B, i.e. A..B-1 (shards use disjoint ranges)");
-      sub.add_option("--steps", f->steps, "steps per episode (0: cartpole 50, reacher 250, driving 150, toy 5)");
+      sub.add_option("--steps", f->steps, "steps per episode (0: the task's episode length)");
       sub.add_option("--chunk", f->chunk, "episodes between checkpoints")->capture_default_str();
       sub.add_option("--out", f->out, "output dataset (.safetensors); OUT.partial* while running");
       CLI::App* merge = sub.add_subcommand("merge", "Concatenate dataset shards (same task, disjoint seeds)");

@@ -5,6 +5,7 @@
 #include <iostream>
 #include <sys/stat.h>
 
+#include "bundled_models.hpp"
 #include "command_registry.hpp"
 #include "eval_table.hpp"
 #include "miso/error.hpp"
@@ -140,7 +141,7 @@ MISO_COMMAND("demo",
                sub.add_option("--episodes", f->episodes, "test episodes (150 steps each)")->capture_default_str();
                sub.add_option("--K", f->K, "candidates")->capture_default_str();
                return [f]() {
-                 const std::string models = f->models.empty() ? std::string(MISO_BUNDLED_MODELS_DIR) : f->models;
+                 const std::string models = f->models.empty() ? ::miso::tools::bundled_models_dir() : f->models;
                  ::mkdir(f->out_dir.c_str(), 0755);
                  miso::EvalOptions o;
                  o.task = "driving";

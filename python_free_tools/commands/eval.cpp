@@ -3,12 +3,13 @@
 #include <cstdio>
 #include <iostream>
 
+#include "bundled_models.hpp"
 #include "command_registry.hpp"
 #include "eval_table.hpp"
 #include "miso/error.hpp"
 #include "miso/evaluate.hpp"
 #include "miso/problem_file.hpp"
-#include "miso/tasks.hpp"
+#include "miso/task_registry.hpp"
 #include "plot/svg.hpp"
 #include "solver_cli.hpp"
 
@@ -52,6 +53,7 @@ struct EvalFlags {
   std::vector<int> k_sweep;
   unsigned long long first_seed = 1000000;
   double sigma = 0.01;
+  double violation_beta = -1;
   miso::tools::SolverFlags solver;
 };
 
@@ -76,7 +78,7 @@ MISO_COMMAND(
     "episodes), the share of instances not worse than the warm start, and how often each candidate was selected.",
     [](CLI::App& sub) {
       auto f = std::make_shared<EvalFlags>();
-      sub.add_option("--task", f->task, "toy | cartpole | reacher | driving")->required();
+      sub.add_option("--task", f->task, ::miso::tools::task_option_help())->required();
       sub.add_option("--setting", f->setting, "one-off | sequential")->capture_default_str();
       sub.add_option("--mode", f->mode, "single | multiple")->capture_default_str();
       sub.add_option("--methods", f->methods, "comma-separated methods")->capture_default_str();
@@ -86,6 +88,9 @@ MISO_COMMAND(
       sub.add_option("--episodes", f->episodes, "test episodes")->capture_default_str();
       sub.add_option("--seed,--episode-seed", f->first_seed, "seed of the first test episode (training data uses lower seeds)")->capture_default_str();
       sub.add_option("--steps", f->steps, "steps per episode (0: the task's default)");
+      sub.add_option("--violation-beta", f->violation_beta,
+                     "selection: argmin J + beta * violation (control box + the task's constraint_violation); "
+                     "default: the task's (0 = argmin J)");
       sub.add_option("--perturb-sigma", f->sigma, "std of the perturbation baselines' noise")->capture_default_str();
       sub.add_option("--json", f->json, "write the report here");
       sub.add_option("--svg", f->svg, "write pictures here (argmin heatmap; with --K-sweep the cost-vs-K chart, heatmap beside)");
@@ -96,11 +101,12 @@ MISO_COMMAND(
         o.setting = miso::parse_setting(f->setting);
         o.mode = miso::parse_mode(f->mode);
         o.methods = split(f->methods);
-        o.models_dir = f->models.empty() ? std::string(MISO_BUNDLED_MODELS_DIR) : f->models;
+        o.models_dir = f->models.empty() ? ::miso::tools::bundled_models_dir() : f->models;
         o.episodes = f->episodes;
         o.first_seed = f->first_seed;
         o.steps = f->steps;
         o.perturb_sigma = f->sigma;
+        o.violation_beta = f->violation_beta;
         o.seed = f->solver.seed;
         o.online = miso::tools::make_solver_options(f->solver, f->task);
         auto oracle_flags = f->solver;

@@ -11,7 +11,7 @@
 #include "miso/error.hpp"
 #include "miso/nn/model.hpp"
 #include "miso/nn/predictor.hpp"
-#include "miso/tasks.hpp"
+#include "miso/task_registry.hpp"
 
 namespace {
 

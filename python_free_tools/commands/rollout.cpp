@@ -21,10 +21,10 @@ MISO_COMMAND("rollout",
              "mean +- standard error over episodes of the per-episode mean objective J.",
              [](CLI::App& sub) {
                auto f = std::make_shared<RolloutFlags>();
-               sub.add_option("--task", f->task, "toy | cartpole | reacher | driving")->required();
+               sub.add_option("--task", f->task, ::miso::tools::task_option_help())->required();
                sub.add_option("--episodes", f->episodes, "number of episodes")->capture_default_str();
                sub.add_option("--seed,--episode-seed", f->first_seed, "seed of the first episode (episode e: seed + e)")->capture_default_str();
-               sub.add_option("--steps", f->steps, "steps per episode (0: cartpole 50, reacher 250, driving 150, toy 5)");
+               sub.add_option("--steps", f->steps, "steps per episode (0: the task's episode length)");
                sub.add_option("--json", f->json, "write per-episode results here");
                miso::tools::add_solver_flags(sub, f->solver, "--noise-seed");
                return [f]() {

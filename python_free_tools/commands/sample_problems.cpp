@@ -16,7 +16,7 @@ struct SampleFlags {
 MISO_COMMAND("sample-problems", "Write N sampled problems of a task as a `miso solve` input file (problem i has seed S+i).",
              [](CLI::App& sub) {
                auto f = std::make_shared<SampleFlags>();
-               sub.add_option("--task", f->task, "toy | cartpole | reacher | driving")->required();
+               sub.add_option("--task", f->task, ::miso::tools::task_option_help())->required();
                sub.add_option("--count", f->count, "number of problems")->capture_default_str();
                sub.add_option("--seed", f->seed, "seed of the first problem")->capture_default_str();
                sub.add_option("--out", f->out, "output JSON")->required();

@@ -46,7 +46,7 @@ MISO_COMMAND(
     "uninterrupted run.",
     [](CLI::App& sub) {
       auto f = std::make_shared<TrainFlags>();
-      sub.add_option("--task", f->task, "toy | cartpole | reacher | driving")->required();
+      sub.add_option("--task", f->task, ::miso::tools::task_option_help())->required();
       sub.add_option("--data", f->data, "dataset file (safetensors)")->required();
       sub.add_option("--out", f->out, "model file to write (safetensors)")->required();
       sub.add_option("--K", f->K, "outputs per step (candidates)")->capture_default_str();

@@ -34,6 +34,7 @@ struct EvalOptions {
   int steps = 0;                        //!< 0: default_episode_steps(task)
   double perturb_sigma = 0.01;          //!< the perturbation baselines' N(0, sigma^2)
   std::uint64_t seed = 0;               //!< perturbation noise and MPPI noise
+  double violation_beta = -1;           //!< Λ: argmin J + beta * violation; < 0: the task's default
   SolverOptions online;                 //!< every method except oracle
   SolverOptions oracle;                 //!< the oracle proxy
   bool progress = true;

@@ -53,7 +53,8 @@ std::string optimizer_name(Optimizer o);
 Mode parse_mode(const std::string& name);            //!< "single" | "multiple"
 std::string mode_name(Mode m);
 
-//! The paper's optimizer for a task ("cartpole" -> box-DDP, "reacher" -> MPPI, "driving" -> iLQR, "toy" -> box-DDP).
+//! The task's default optimizer, TaskTraits::optimizer (the paper's: cartpole and toy box-DDP, reacher MPPI,
+//! driving iLQR).
 Optimizer default_optimizer(const std::string& task);
 //! The online (data-generation / deployment) budget of optimizer o, for the given task.
 SolverOptions online_preset(const std::string& task, Optimizer o);

@@ -36,6 +36,7 @@ struct SequentialOptions {
   int steps = 0;                        //!< 0: default_episode_steps(task)
   SolverOptions solver;                 //!< optimizer and budget
   Mode mode = Mode::Single;
+  double violation_beta = -1;           //!< Λ: argmin J + beta * violation; < 0: the task's default
   bool include_warm_start = true;       //!< add the warm start as one more candidate
   CandidateProposer proposer;           //!< empty: the warm start alone
   //! Called with each step's problem and its solve result (data generation, evaluation); may be empty.

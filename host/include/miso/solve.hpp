@@ -32,7 +32,8 @@ struct CandidateView {
   const S* controls = nullptr;       //!< (H, NU)
   const S* states = nullptr;         //!< (H+1, NX)
   double cost = 0;                   //!< J
-  double violation = 0;              //!< sum over controls of the distance outside the control box
+  double violation = 0;              //!< distance of the controls outside the control box, summed, plus
+                                     //!< the task's constraint_violation where it has one (kernels/tasks/violation.hpp)
 };
 
 //! Λ: argmin of a score over the candidates. MinCost: J. CostPlusViolation: J + beta * violation.
@@ -43,6 +44,17 @@ struct Selection {
   double beta = 0;
   std::function<double(const CandidateView<S>&)> score;
 };
+
+//! beta == 0: MinCost; beta > 0: CostPlusViolation with that beta.
+template <class S>
+Selection<S> violation_selection(double beta) {
+  Selection<S> s;
+  if (beta > 0) {
+    s.kind = Selection<S>::Kind::CostPlusViolation;
+    s.beta = beta;
+  }
+  return s;
+}
 
 template <class S>
 struct SolveResult {

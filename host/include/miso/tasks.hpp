@@ -1,5 +1,6 @@
-// Built-in tasks by name. with_task(name, f) calls f(TaskType{}) for the named task, so host code
-// written once as a template over the Task concept (kernels/tasks/task_concept.hpp) serves them all.
+// The built-in task types (kernels/tasks/) and, for code that wants all four at compile time (tests,
+// benchmarks), with_builtin_task(name, f), which calls f(TaskType{}) for the named one. Library code
+// goes through the run-time registry instead (miso/task_registry.hpp), which serves user tasks too.
 #pragma once
 
 #include <string>
@@ -10,6 +11,7 @@
 #include "kernels/tasks/reacher.hpp"
 #include "kernels/tasks/toy.hpp"
 #include "miso/error.hpp"
+#include "miso/task_registry.hpp"
 
 namespace miso {
 
@@ -18,22 +20,14 @@ inline const std::vector<std::string>& builtin_task_names() {
   return names;
 }
 
-//! Calls f(Task{}) for the task called `name`; throws miso::Error naming the task otherwise.
+//! Calls f(Task{}) for the built-in task called `name`; throws miso::Error naming the task otherwise.
 template <class F>
-decltype(auto) with_task(const std::string& name, F&& f) {
+decltype(auto) with_builtin_task(const std::string& name, F&& f) {
   if (name == ToyTask::kName) return f(ToyTask{});
   if (name == CartpoleTask::kName) return f(CartpoleTask{});
   if (name == ReacherTask::kName) return f(ReacherTask{});
   if (name == DrivingTask::kName) return f(DrivingTask{});
-  throw Error("unknown task '" + name + "' (expected toy, cartpole, reacher or driving)");
-}
-
-//! Sizes of a task without instantiating anything else.
-struct TaskShape {
-  int nx = 0, nu = 0, horizon = 0;  //!< horizon H: H controls, H+1 states
-};
-inline TaskShape task_shape(const std::string& name) {
-  return with_task(name, [](auto t) { using T = decltype(t); return TaskShape{T::NX, T::NU, T::H}; });
+  throw Error("'" + name + "' is not a built-in task (expected toy, cartpole, reacher or driving)");
 }
 
 }  // namespace miso

@@ -23,7 +23,7 @@ namespace {
 std::vector<float> random_candidates(const std::string& task, int B, int K, std::uint64_t seed) {
   const TaskShape sh = task_shape(task);
   std::vector<double> lb(sh.nu), ub(sh.nu);
-  with_task(task, [&](auto t) {
+  with_builtin_task(task, [&](auto t) {
     using T = decltype(t);
     T::template control_bounds<double>(typename T::Params{}, lb.data(), ub.data());
   });
@@ -200,8 +200,8 @@ TEST(Solve, BadInputIsRejectedWithTheFieldNamed) {
   c[10] = std::numeric_limits<float>::infinity();
   expect_error(pb, c, 1, o, "problem 1, candidate 0: control[1][0] is not finite");
   bad = pb;
-  bad.task = "unicycle";
-  expect_error(bad, cands, 1, o, "unknown task 'unicycle'");
+  bad.task = "boat";
+  expect_error(bad, cands, 1, o, "unknown task 'boat'");
   SolverOptions so = o;
   so.boxddp.iterations = 0;
   expect_error(pb, cands, 1, so, "box-ddp iterations must be >= 1");

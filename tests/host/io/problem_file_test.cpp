@@ -51,8 +51,8 @@ TEST(ProblemFile, NoCandidatesMeansOneZeroSequence) {
 
 TEST(ProblemFile, EveryBadFieldIsNamed) {
   json d = cartpole_doc();
-  d["task"] = "unicycle";
-  expect_error(d, "unknown task 'unicycle'");
+  d["task"] = "boat";
+  expect_error(d, "unknown task 'boat'");
   d = cartpole_doc();
   d.erase("problems");
   expect_error(d, "\"problems\" (an array) is missing");

@@ -52,7 +52,7 @@ TEST_P(LossGrad, MatchesCentralDifferences) {
   const int B = 3, K = 4;
   std::mt19937_64 rng(17);
   std::vector<double> u, us, xs;
-  with_task(c.task, [&](auto t) { make_problem<decltype(t)>(B, K, rng, u, us, xs); });
+  with_builtin_task(c.task, [&](auto t) { make_problem<decltype(t)>(B, K, rng, u, us, xs); });
   LossWeights w = default_loss_weights(c.task, c.kind);
   if (w.state == 0) w.state = 0.5;  // exercise the state loss everywhere
   if ((c.kind == LossKind::Pd || c.kind == LossKind::Mix) && w.pd == 0) w.pd = 0.1;
@@ -64,7 +64,7 @@ TEST_P(LossGrad, MatchesCentralDifferences) {
   if (c.kind == LossKind::Wta) {
     // Away from ties: per problem, the winner's L_w beats the runner-up by far more than the
     // finite-difference step can change it (L_w[b, k] = the loss of candidate k alone).
-    with_task(c.task, [&](auto t) {
+    with_builtin_task(c.task, [&](auto t) {
       using Task = decltype(t);
       constexpr int T = Task::H, NU = Task::NU, NX = Task::NX;
       for (int b = 0; b < B; ++b) {

@@ -2,6 +2,7 @@
 find_package(CUDAToolkit REQUIRED)
 set(MISO_CUDA_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/device_info.cu
+  ${CMAKE_CURRENT_SOURCE_DIR}/batch/batch_ops.cu
   ${CMAKE_CURRENT_SOURCE_DIR}/nn/fused_forward.cu
   ${CMAKE_CURRENT_SOURCE_DIR}/nn/candidates.cu
   ${CMAKE_CURRENT_SOURCE_DIR}/solvers/solve.cu

@@ -217,3 +217,223 @@ MISO_DEV int boxddp_solve(const typename Task::Params& p, const BoxDdpOpt& opt, 
 }
 
 }  // namespace miso::cuda::dev
+
+#if defined(__CUDACC__)  // the warp version needs warp intrinsics; the rest also compiles as host code
+namespace miso::cuda::dev {
+
+//! Shared-memory layout of one warp's box-DDP (offsets in S).
+template <class Task, class S>
+struct BoxDdpWarpSmem {
+  static constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
+  static constexpr int kLin = NX * NX + NX * NU;                          // A | B
+  static constexpr int kDer = NX + NU + NX * NX + NU * NU + NU * NX;      // lx | lu | lxx | luu | lux
+  static constexpr int lin = 0, der = lin + H * kLin, K = der + H * kDer, k = K + H * NU * NX, x = k + H * NU,
+                       u = x + (H + 1) * NX, xs = u + H * NU, us = xs + (H + 1) * NX, xn = us + H * NU,
+                       un = xn + (H + 1) * NX, V = un + H * NU, v = V + NX * NX, AtV = v + NX, BtV = AtV + NX * NX,
+                       Qxx = BtV + NU * NX, Qux = Qxx + NX * NX, Quu = Qux + NU * NX, qx = Quu + NU * NU,
+                       qu = qx + NX, KtQuu = qu + NU, total = KtQuu + NX * NU;
+  static constexpr size_t bytes = sizeof(S) * total;
+};
+
+/*! box-DDP for one candidate by one warp: the same iterates as boxddp_solve, bit for bit (every
+ element is computed by one lane in the same order as the thread version, and the units are built
+ without contraction). Lane -> data: the linearization and cost derivatives of step t go to lane
+ t mod 32; in the backward pass lane l owns elements l, l+32, ... of each small product, with
+ __syncwarp between dependent products; the box QP of a stage (NU x NU) runs redundantly on every
+ lane (identical inputs, identical result, no broadcast); the forward passes are serial (lane 0).
+ Shared memory (per warp): BoxDdpWarpSmem; u holds the initial guess on entry and the best iterate
+ on return, x its states; *cost written by every lane. */
+template <class Task, class S>
+MISO_DEV int boxddp_solve_warp(const typename Task::Params& p, const BoxDdpOpt& opt, const Deadline& deadline,
+                               const S* x0, const S* ref, S* sm, S* cost, int lane) {
+  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
+  using L = BoxDdpWarpSmem<Task, S>;
+  S* x = sm + L::x;
+  S* u = sm + L::u;
+  S* xs = sm + L::xs;
+  S* us = sm + L::us;
+  S* xn = sm + L::xn;
+  S* un = sm + L::un;
+  S* Kg = sm + L::K;
+  S* kg = sm + L::k;
+  S lb[NU], ub[NU];
+  Task::template control_bounds<S>(p, lb, ub);
+  S best = S(0);
+  if (lane == 0) best = rollout<Task, S>(p, x0, ref, u, u, x);
+  __syncwarp();
+  for (int i = lane; i < (H + 1) * NX; i += 32) xs[i] = x[i];
+  for (int i = lane; i < H * NU; i += 32) us[i] = u[i];
+  S J = __shfl_sync(0xffffffffu, best, 0);
+  best = J;
+  __syncwarp();
+
+  int it = 0, n_not_improved = 0;
+  while (it < opt.iterations) {
+    ++it;
+    for (int t = lane; t < H; t += 32) {
+      S* lin = sm + L::lin + t * L::kLin;
+      S* d = sm + L::der + t * L::kDer;
+      Task::template linearize<S>(p, xs + t * NX, us + t * NU, lin, lin + NX * NX);
+      Task::template stage_cost_derivatives<S>(p, t, xs + t * NX, us + t * NU, ref + t * NX, d, d + NX, d + NX + NU,
+                                               d + NX + NU + NX * NX, d + NX + NU + NX * NX + NU * NU);
+    }
+    if (lane == 0) Task::template terminal_cost_derivatives<S>(p, xs + H * NX, ref + H * NX, sm + L::v, sm + L::V);
+    __syncwarp();
+    S k_next[NU];
+    for (int j = 0; j < NU; ++j) k_next[j] = S(0);
+    for (int t = H - 1; t >= 0; --t) {
+      const S* At = sm + L::lin + t * L::kLin;
+      const S* Bt = At + NX * NX;
+      const S* lx = sm + L::der + t * L::kDer;
+      const S* lu = lx + NX;
+      const S* lxx = lu + NU;
+      const S* luu = lxx + NX * NX;
+      const S* lux = luu + NU * NU;
+      const S* V = sm + L::V;
+      const S* v = sm + L::v;
+      // AtV = A^T V | BtV = B^T V (mtm in the thread version).
+      for (int e = lane; e < NX * NX + NU * NX; e += 32) {
+        if (e < NX * NX) {
+          const int r = e / NX, c = e % NX;
+          S s = S(0);
+          for (int i = 0; i < NX; ++i) s += At[i * NX + r] * V[i * NX + c];
+          sm[L::AtV + e] = s;
+        } else {
+          const int f = e - NX * NX, r = f / NX, c = f % NX;
+          S s = S(0);
+          for (int i = 0; i < NX; ++i) s += Bt[i * NU + r] * V[i * NX + c];
+          sm[L::BtV + f] = s;
+        }
+      }
+      __syncwarp();
+      // Qxx = lxx + AtV A | Qux = lux + BtV A | Quu = luu + BtV B | qx = lx + A^T v | qu = lu + B^T v.
+      for (int e = lane; e < NX * NX + NU * NX + NU * NU + NX + NU; e += 32) {
+        S s = S(0);
+        if (e < NX * NX) {
+          const int r = e / NX, c = e % NX;
+          for (int i = 0; i < NX; ++i) s += sm[L::AtV + r * NX + i] * At[i * NX + c];
+          sm[L::Qxx + e] = lxx[e] + s;
+        } else if (e < NX * NX + NU * NX) {
+          const int f = e - NX * NX, r = f / NX, c = f % NX;
+          for (int i = 0; i < NX; ++i) s += sm[L::BtV + r * NX + i] * At[i * NX + c];
+          sm[L::Qux + f] = lux[f] + s;
+        } else if (e < NX * NX + NU * NX + NU * NU) {
+          const int f = e - NX * NX - NU * NX, r = f / NU, c = f % NU;
+          for (int i = 0; i < NX; ++i) s += sm[L::BtV + r * NX + i] * Bt[i * NU + c];
+          sm[L::Quu + f] = luu[f] + s;
+        } else if (e < NX * NX + NU * NX + NU * NU + NX) {
+          const int c = e - NX * NX - NU * NX - NU * NU;
+          for (int r = 0; r < NX; ++r) s += At[r * NX + c] * v[r];
+          sm[L::qx + c] = lx[c] + s;
+        } else {
+          const int c = e - NX * NX - NU * NX - NU * NU - NX;
+          for (int r = 0; r < NX; ++r) s += Bt[r * NU + c] * v[r];
+          sm[L::qu + c] = lu[c] + s;
+        }
+      }
+      __syncwarp();
+      // The stage's box QP and gain, on every lane (NU is 1 or 2): same inputs, same result.
+      S Quu[NU * NU], qu[NU], lo[NU], hi[NU];
+      for (int i = 0; i < NU * NU; ++i) Quu[i] = sm[L::Quu + i];
+      for (int j = 0; j < NU; ++j) {
+        qu[j] = sm[L::qu + j];
+        lo[j] = lb[j] - us[t * NU + j];
+        hi[j] = ub[j] - us[t * NU + j];
+      }
+      BoxQp<S, NU> qp;
+      pnqp<S, NU>(Quu, qu, lo, hi, k_next, opt.pnqp_iter, qp);
+      S Qux_free[NU * NX], Kt[NU * NX];
+      for (int j = 0; j < NU; ++j)
+        for (int i = 0; i < NX; ++i) Qux_free[j * NX + i] = qp.is_free[j] ? sm[L::Qux + j * NX + i] : S(0);
+      qp_solve<NU, NX, S>(qp.Hf, Qux_free, Kt);
+      for (int j = 0; j < NU; ++j) k_next[j] = qp.k[j];
+      S* Kk = Kg + t * NU * NX;
+      for (int e = lane; e < NU * NX + NU; e += 32) {
+        if (e < NU * NX) Kk[e] = -Kt[e];
+        else kg[t * NU + (e - NU * NX)] = qp.k[e - NU * NX];
+      }
+      __syncwarp();
+      // KtQuu = K^T Quu (mtm<NX,NU,NU>).
+      for (int e = lane; e < NX * NU; e += 32) {
+        const int r = e / NU, c = e % NU;
+        S s = S(0);
+        for (int i = 0; i < NU; ++i) s += Kk[i * NX + r] * Quu[i * NU + c];
+        sm[L::KtQuu + e] = s;
+      }
+      __syncwarp();
+      // V = Qxx + Qxu K + K^T Qux + (K^T Quu) K;  v = qx + Qxu k + K^T qu + (K^T Quu) k.
+      const S* Qux = sm + L::Qux;
+      const S* KtQuu = sm + L::KtQuu;
+      const S* kt = kg + t * NU;
+      for (int e = lane; e < NX * NX + NX; e += 32) {
+        if (e < NX * NX) {
+          const int r = e / NX, c = e % NX;
+          S a = S(0), b = S(0), d = S(0);
+          for (int i = 0; i < NU; ++i) a += Qux[i * NX + r] * Kk[i * NX + c];
+          for (int i = 0; i < NU; ++i) b += Kk[i * NX + r] * Qux[i * NX + c];
+          for (int i = 0; i < NU; ++i) d += KtQuu[r * NU + i] * Kk[i * NX + c];
+          sm[L::V + e] = ((sm[L::Qxx + e] + a) + b) + d;
+        } else {
+          const int c = e - NX * NX;
+          S a = S(0), b = S(0), d = S(0);
+          for (int r = 0; r < NU; ++r) a += Qux[r * NX + c] * kt[r];
+          for (int r = 0; r < NU; ++r) b += Kk[r * NX + c] * qu[r];
+          for (int i = 0; i < NU; ++i) d += KtQuu[c * NU + i] * kt[i];
+          sm[L::v + c] = ((sm[L::qx + c] + a) + b) + d;
+        }
+      }
+      __syncwarp();
+    }
+
+    // Line search and the best-so-far bookkeeping on lane 0 (serial in t); the decision is broadcast.
+    int stop = 0;
+    if (lane == 0) {
+      auto forward = [&](S alpha) {
+        for (int i = 0; i < NX; ++i) xn[i] = x0[i];
+        S dx[NX];
+        for (int i = 0; i < NX; ++i) dx[i] = S(0);
+        S Jn = S(0);
+        for (int t = 0; t < H; ++t) {
+          S ut[NU];
+          mv<NU, NX, S>(Kg + t * NU * NX, dx, ut);
+          for (int j = 0; j < NU; ++j) ut[j] = (ut[j] + us[t * NU + j]) + alpha * kg[t * NU + j];
+          eclamp<S, NU>(ut, lb, ub);
+          Task::template step<S>(p, xn + t * NX, ut, xn + (t + 1) * NX, un + t * NU);
+          Jn += Task::template stage_cost<S>(p, t, xn + t * NX, un + t * NU, ref + t * NX);
+          for (int i = 0; i < NX; ++i) dx[i] = xn[(t + 1) * NX + i] - xs[(t + 1) * NX + i];
+        }
+        return Jn + Task::template terminal_cost<S>(p, xn + H * NX, ref + H * NX);
+      };
+      S alpha = S(1), Jn = S(0), full_du_norm = S(0);
+      for (int trial = 0; trial < opt.max_linesearch_iter;) {
+        Jn = forward(alpha);
+        if (trial == 0) {
+          S s2 = S(0);
+          for (int i = 0; i < H * NU; ++i) s2 += (us[i] - un[i]) * (us[i] - un[i]);
+          full_du_norm = km::sqrt(s2);
+        }
+        ++trial;
+        if (!(Jn > J)) break;
+        alpha *= S(opt.linesearch_decay);
+      }
+      for (int i = 0; i < (H + 1) * NX; ++i) xs[i] = xn[i];
+      for (int i = 0; i < H * NU; ++i) us[i] = un[i];
+      J = Jn;
+      ++n_not_improved;
+      if (Jn <= best + S(opt.best_cost_eps)) {
+        for (int i = 0; i < (H + 1) * NX; ++i) x[i] = xn[i];
+        for (int i = 0; i < H * NU; ++i) u[i] = un[i];
+        best = Jn;
+        n_not_improved = 0;
+      }
+      stop = (full_du_norm < S(opt.eps) || n_not_improved > opt.not_improved_lim || deadline.passed()) ? 1 : 0;
+    }
+    __syncwarp();
+    if (__shfl_sync(0xffffffffu, stop, 0)) break;
+  }
+  *cost = __shfl_sync(0xffffffffu, best, 0);
+  return it;
+}
+
+}  // namespace miso::cuda::dev
+#endif  // __CUDACC__

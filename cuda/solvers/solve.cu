@@ -24,9 +24,7 @@ void launch_solve_task(const SolveView<S>& v, const dev::Options& o, Mode mode, 
 const char* solver_impl_name(SolverImpl impl) {
   return impl == SolverImpl::warp_per_candidate ? "warp_per_candidate" : "thread_per_candidate";
 }
-bool supports(Optimizer o, SolverImpl impl) {
-  return impl == SolverImpl::thread_per_candidate || o == Optimizer::Mppi || o == Optimizer::Ilqr;
-}
+bool supports(Optimizer, SolverImpl) { return true; }  // every optimizer has both versions
 SolverImpl default_impl(const SolverOptions& o, long long candidates) {
   const bool warp = o.optimizer == Optimizer::Mppi && (o.mppi.samples >= 32 || candidates <= 4096);
   return warp ? SolverImpl::warp_per_candidate : SolverImpl::thread_per_candidate;

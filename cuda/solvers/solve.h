@@ -15,9 +15,9 @@
 namespace miso::cuda {
 
 //! Kernel versions (STYLE.md §2). thread_per_candidate: every solver, one thread owns a
-//! candidate. warp_per_candidate (MPPI and iLQR; not box-DDP): one warp per candidate; MPPI's lanes
-//! split the samples, iLQR's lanes split the horizon (linearization) and the matrix elements of
-//! the backward recursion.
+//! candidate. warp_per_candidate (every solver): one warp per candidate; MPPI's lanes split the
+//! samples, iLQR's and box-DDP's lanes split the horizon (linearization) and the matrix elements
+//! of the backward recursion.
 enum class SolverImpl { thread_per_candidate, warp_per_candidate };
 const char* solver_impl_name(SolverImpl impl);
 bool supports(Optimizer o, SolverImpl impl);

@@ -171,6 +171,28 @@ __global__ void refine_ilqr_warp_kernel(typename Task::Params p, SolveView<S> v,
   if (lane == 0) store_refined<Task, S>(v, i, sm + L::u, sm + L::x, J, iters);
 }
 
+//! Block (one warp) -> one candidate (warp_per_candidate, box-DDP): dev::BoxDdpWarpSmem in dynamic
+//! shared memory; lane 0 stores.
+template <class Task, class S>
+__global__ void refine_boxddp_warp_kernel(typename Task::Params p, SolveView<S> v, dev::Options o, int single) {
+  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
+  using L = dev::BoxDdpWarpSmem<Task, S>;
+  extern __shared__ unsigned char smem_raw[];
+  S* sm = reinterpret_cast<S*>(smem_raw);
+  const long long item = blockIdx.x;
+  const int lane = threadIdx.x;
+  int k = 0;
+  const long long i = item_candidate(v, item, single, &k);
+  if (i < 0) return;
+  const long long b = i / v.K;
+  for (int j = lane; j < H * NU; j += 32) sm[L::u + j] = v.candidates[i * H * NU + j];
+  __syncwarp();
+  const dev::Deadline dl = dev::Deadline::after_ns(o.wall_ns);
+  S J = S(0);
+  const int iters = dev::boxddp_solve_warp<Task, S>(p, o.boxddp, dl, v.x0 + b * NX, v.ref + b * (H + 1) * NX, sm, &J, lane);
+  if (lane == 0) store_refined<Task, S>(v, i, sm + L::u, sm + L::x, J, iters);
+}
+
 inline unsigned blocks_for(long long n, int per_block) { return static_cast<unsigned>((n + per_block - 1) / per_block); }
 
 }  // namespace kern
@@ -197,6 +219,11 @@ void launch_solve_task(const SolveView<S>& v, const dev::Options& o, Mode mode, 
     MISO_CHECK(smem <= 48 * 1024, "CUDA iLQR warp_per_candidate: the task needs ", smem, " bytes of shared memory per warp");
     if (items > 0) refine_ilqr_warp_kernel<Task, S><<<static_cast<unsigned>(items), 32, smem, stream>>>(p, v, o, single);
     MISO_CUDA_CHECK_LAUNCH("refine_ilqr_warp_kernel");
+  } else if (impl == SolverImpl::warp_per_candidate && static_cast<Optimizer>(o.optimizer) == Optimizer::BoxDdp) {
+    constexpr size_t smem = dev::BoxDdpWarpSmem<Task, S>::bytes;
+    MISO_CHECK(smem <= 48 * 1024, "CUDA box-DDP warp_per_candidate: the task needs ", smem, " bytes of shared memory per warp");
+    if (items > 0) refine_boxddp_warp_kernel<Task, S><<<static_cast<unsigned>(items), 32, smem, stream>>>(p, v, o, single);
+    MISO_CUDA_CHECK_LAUNCH("refine_boxddp_warp_kernel");
   } else if (impl == SolverImpl::warp_per_candidate) {
     refine_mppi_warp_kernel<Task, S><<<blocks_for(items * 32, kBlock), kBlock, 0, stream>>>(p, v, o, single);
     MISO_CUDA_CHECK_LAUNCH("refine_mppi_warp_kernel");

@@ -12,10 +12,19 @@
 //   float:  J abs 1e-3, rel 1e-3; controls and states abs 5e-3, rel 5e-3 (measured worst 3.1e-3 on
 //           driving iLQR controls), on every candidate that is well conditioned at float precision:
 //           its CPU float result is unchanged (within the bound) when the initial candidates move by
-//           one float ulp, and agrees with the CPU double result. Box-DDP's active set and the
-//           clamped dynamics make some candidates' results jump under rounding-level perturbations
-//           (measured: 5 of 8192 cart-pole candidates at B=256 moved J by ~1%); no float
-//           implementation can be compared with another pointwise there; the count is printed.
+//           one float ulp, and agrees with the CPU double result.
+// Box-DDP in float: box-DDP's result is a discontinuous function of rounding (exact-equality
+// active-set tests in the box QP, clamps, the Armijo and line-search accept/reject), so two float
+// evaluations of the same algorithm can end far apart. Measured on the host, one CPU, both builds
+// without FMA contraction: the device code compiled for the host (tests/cuda/port_on_host.hpp)
+// vs the Eigen CPU solver, which differ only in the summation order of 4x4..6x6 products, gave
+// J differing by more than 1e-3 relative on 3-6 of 8192 cart-pole candidates (B=256, K=32, 2
+// iterations; worst 56%) and 23-58 of 2048 reacher / driving candidates (1 iteration; worst 38%),
+// 2026-12-14. So it is not the GPU, nor FMA (the solver units build with -fmad=false), and no
+// bound makes a pointwise float comparison pass. The bound here: every refined GPU candidate
+// equals (within the float tolerance above) the result of at least one float evaluation of the
+// reference: the CPU, the device code on the host, the CPU from one-ulp-nudged inputs, or the
+// double CPU; the counts are printed. Double parity (1e-6) holds for every candidate.
 // Box-DDP on the two-control tasks (reacher, driving) is compared after one iteration: there the
 // second iterate is discontinuous in 1e-16 perturbations of the first one's gains (measured on the
 // host: Eigen's and this port's summation orders alone moved J by 10% on 29 of 224 candidates).
@@ -31,6 +40,7 @@
 #include <tuple>
 #include <vector>
 
+#include "cuda/port_on_host.hpp"  // first: defines MISO_DEV for the host
 #include "common/allclose.hpp"
 #include "cuda/common/buffer.h"
 #include "cuda/device_info.h"
@@ -103,7 +113,42 @@ void expect_parity(const std::string& task, Optimizer opt, cuda::SolverImpl impl
   // Which candidates are compared: all in double; in float those the CPU solves alike in float and double.
   std::vector<char> keep(n, 1);
   int ill = 0;
-  if (!std::is_same<S, double>::value) {
+  const bool float_boxddp = !std::is_same<S, double>::value && opt == Optimizer::BoxDdp;
+  int direct = 0, via_port = 0, via_other = 0;
+  if (float_boxddp) {
+    // Box-DDP in float: each GPU result must be one that some float evaluation of the reference
+    // algorithm produces (see the file comment): the CPU (Eigen), the device code run on the host,
+    // the CPU from inputs nudged by one ulp, or the double result.
+    ProblemBatch<double> pbd;
+    pbd.task = pb.task; pbd.B = pb.B; pbd.ids = pb.ids;
+    pbd.x0.assign(pb.x0.begin(), pb.x0.end());
+    pbd.reference.assign(pb.reference.begin(), pb.reference.end());
+    const std::vector<double> cd(cands.begin(), cands.end());
+    const auto cpu_d = solve<double>(pbd, cd.data(), K, o, mode, {}, Backend::Cpu);
+    std::vector<S> nudged = cands;
+    for (auto& c : nudged) c = std::nextafter(c, std::numeric_limits<S>::infinity());
+    const auto cpu_n = solve<S>(pb, nudged.data(), K, o, mode, {}, Backend::Cpu);
+    const auto port = test::port_boxddp<S>(pb, cands.data(), K, o);
+    auto same = [&](size_t i, const auto* uc, const auto* xc, double Jc) {
+      std::vector<S> ue(uc + i * nu, uc + (i + 1) * nu), xe(xc + i * nx, xc + (i + 1) * nx);
+      const S je = S(Jc);
+      return test::allclose(gpu.controls.data() + i * nu, ue.data(), nu, tt) &&
+             test::allclose(gpu.states.data() + i * nx, xe.data(), nx, tt) && test::allclose(&gpu.cost[i], &je, 1, t);
+    };
+    for (size_t i = 0; i < n; ++i) {
+      if (gpu.iterations[i] == 0 || gpu.diverged[i]) continue;  // not refined: the initial rollout, compared below
+      keep[i] = 0;
+      if (same(i, cpu.controls.data(), cpu.states.data(), cpu.cost[i])) { ++direct; continue; }
+      const bool p = port.iterations[i] == gpu.iterations[i] && same(i, port.u.data(), port.x.data(), port.cost[i]);
+      const bool other = same(i, cpu_n.controls.data(), cpu_n.states.data(), cpu_n.cost[i]) ||
+                         same(i, cpu_d.controls.data(), cpu_d.states.data(), cpu_d.cost[i]);
+      ++(p ? via_port : via_other);
+      EXPECT_TRUE(p || other) << "candidate " << i << ": GPU J " << gpu.cost[i] << " vs CPU " << cpu.cost[i]
+                              << ", device code on the host " << port.cost[i] << ", nudged CPU " << cpu_n.cost[i]
+                              << ", double " << cpu_d.cost[i];
+    }
+    ill = via_port + via_other;
+  } else if (!std::is_same<S, double>::value) {
     ProblemBatch<double> pbd;
     pbd.task = pb.task; pbd.B = pb.B; pbd.ids = pb.ids;
     pbd.x0.assign(pb.x0.begin(), pb.x0.end());
@@ -139,12 +184,16 @@ void expect_parity(const std::string& task, Optimizer opt, cuda::SolverImpl impl
     for (int k = 0; k < K; ++k) all_kept = all_kept && keep[static_cast<size_t>(b) * K + k];
     if (all_kept) { gsel.push_back(gpu.selected_cost(b)); csel.push_back(cpu.selected_cost(b)); }
   }
-  EXPECT_TRUE(test::allclose(gsel, csel, t)) << "selected costs";
+  if (!float_boxddp) { EXPECT_TRUE(test::allclose(gsel, csel, t)) << "selected costs"; }
   std::cout << "[parity] " << task << " " << optimizer_name(opt) << " " << cuda::solver_impl_name(impl) << " B=" << B
             << " K=" << K << " " << mode_name(mode) << (std::is_same<S, double>::value ? " double" : " float")
             << " worst rel: cost " << worst_rel(gpu.cost, cpu.cost) << " controls " << worst_rel(gpu.controls, cpu.controls)
             << " states " << worst_rel(gpu.states, cpu.states) << "; ill-conditioned in float (not compared): " << ill
-            << " of " << n << "\n";
+            << " of " << n;
+  if (float_boxddp)
+    std::cout << " (refined: " << direct << " equal to the CPU, " << via_port << " to the device code on the host only, "
+              << via_other << " to the nudged or double CPU only)";
+  std::cout << "\n";
 }
 
 using ParityParam = std::tuple<std::string, Optimizer, cuda::SolverImpl, int, int, Mode>;
@@ -178,7 +227,8 @@ std::string parity_name(const ::testing::TestParamInfo<ParityParam>& info) {
 // The paper's pairs at every size.
 INSTANTIATE_TEST_SUITE_P(CartpoleBoxDdp, CudaSolveParity,
                          ::testing::Combine(::testing::Values("cartpole"), ::testing::Values(Optimizer::BoxDdp),
-                                            ::testing::Values(cuda::SolverImpl::thread_per_candidate),
+                                            ::testing::Values(cuda::SolverImpl::thread_per_candidate,
+                                                              cuda::SolverImpl::warp_per_candidate),
                                             ::testing::Values(1, 7, 256), ::testing::Values(1, 32),
                                             ::testing::Values(Mode::Single, Mode::Multiple)), parity_name);
 INSTANTIATE_TEST_SUITE_P(ReacherMppi, CudaSolveParity,
@@ -202,10 +252,45 @@ INSTANTIATE_TEST_SUITE_P(EveryPair, CudaSolveParity,
                                             ::testing::Values(Mode::Multiple)), parity_name);
 INSTANTIATE_TEST_SUITE_P(EveryTaskWarp, CudaSolveParity,
                          ::testing::Combine(::testing::Values("toy", "cartpole", "reacher", "driving"),
-                                            ::testing::Values(Optimizer::Mppi, Optimizer::Ilqr),
+                                            ::testing::Values(Optimizer::BoxDdp, Optimizer::Mppi, Optimizer::Ilqr),
                                             ::testing::Values(cuda::SolverImpl::warp_per_candidate),
                                             ::testing::Values(7), ::testing::Values(32),
                                             ::testing::Values(Mode::Multiple)), parity_name);
+
+// box-DDP's warp version computes every element on one lane in the thread version's order (and the
+// units are built without contraction), so the two versions agree bit for bit, float and double,
+// on every task: a difference is a bug in the lane split or a race, not rounding.
+template <class S>
+void expect_boxddp_warp_equals_thread(const std::string& task, Mode mode) {
+  const std::uint64_t seed = fresh_seed();
+  SCOPED_TRACE(task + " " + mode_name(mode) + (std::is_same<S, double>::value ? " double" : " float") + " seed " +
+               std::to_string(seed));
+  const int B = 37, K = 16;
+  const auto pb = sample_problems<S>(task, B, seed % 1000000007ull);
+  const auto cands = random_candidates<S>(task, B, K, seed);
+  SolverOptions o = online_preset(task, Optimizer::BoxDdp);
+  o.boxddp.iterations = 3;
+  o.boxddp.max_linesearch_iter = 3;  // the line search's backtracking path too
+  const auto th = cuda::solve<S>(pb, cands.data(), K, o, mode, {}, cuda::SolverImpl::thread_per_candidate);
+  const auto wa = cuda::solve<S>(pb, cands.data(), K, o, mode, {}, cuda::SolverImpl::warp_per_candidate);
+  auto bits_equal = [](const std::vector<S>& a, const std::vector<S>& b) {
+    return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(S)) == 0;
+  };
+  EXPECT_TRUE(bits_equal(wa.controls, th.controls)) << "controls";
+  EXPECT_TRUE(bits_equal(wa.states, th.states)) << "states";
+  EXPECT_TRUE(bits_equal(wa.cost, th.cost)) << "costs";
+  EXPECT_EQ(wa.iterations, th.iterations);
+  EXPECT_EQ(wa.diverged, th.diverged);
+  EXPECT_EQ(wa.selected, th.selected);
+}
+TEST(CudaSolve, BoxDdpWarpEqualsThreadBitForBit) {
+  MISO_REQUIRE_GPU();
+  for (const auto& task : builtin_task_names())
+    for (Mode mode : {Mode::Single, Mode::Multiple}) {
+      expect_boxddp_warp_equals_thread<float>(task, mode);
+      expect_boxddp_warp_equals_thread<double>(task, mode);
+    }
+}
 
 // MPPI noise parity with more samples than a warp has lanes (lanes take several samples each).
 TEST(CudaSolve, MppiManySamplesBothImplsMatchCpu) {

@@ -1,6 +1,10 @@
-// Transformer on the CPU: forward latency at B = 1 for the driving configuration (reference.md §1)
-// with K in {1, 8, 32, 128} and an ensemble of 32 single-output models, and training throughput
-// (forward + losses + backward + AdamW per sample) at the default CPU batch sizes.
+// Transformer on the CPU, driving configuration (reference.md §1: 4 layers, 64 wide, 40 tokens):
+// inference of one multi-output model with K outputs against an ensemble of K single-output models,
+// K in {1..128}, B in {1, 64, 1024}; and training steps (forward + losses + backward + AdamW).
+// Both inference paths run exactly what model_forward runs (the ensemble one member per OpenMP
+// thread, the multi-output model on one thread), but with activations allocated before the loop.
+// FLOPS counts multiply-adds of the linear layers and attention as 2 flops (LayerNorm, softmax,
+// GELU not counted), so it is a lower bound on the work done.
 #include <benchmark/benchmark.h>
 
 #include <random>
@@ -22,43 +26,68 @@ std::vector<float> random_input(const TransformerConfig& c, int B) {
   return v;
 }
 
-void BM_host_transformer_forward(benchmark::State& st) {
-  const int K = static_cast<int>(st.range(0)), B = static_cast<int>(st.range(1));
+// Flops of one sample's forward pass (see the file comment for what is counted).
+double forward_flops(const TransformerConfig& c) {
+  const double T = c.src_len, C = c.n_embd;
+  const double per_layer = T * (2 * 3 * C * C + 2 * C * C + 2 * 8 * C * C) + 2 * 2 * T * T * C;
+  return c.n_layer * per_layer + T * 2 * C * (c.src_dim + c.K * c.out_dim);
+}
+
+void set_counters(benchmark::State& st, int B, int K, double flops_per_sample) {
+  st.SetItemsProcessed(st.iterations() * B);  // samples (problems) per second
+  st.counters["candidates/s"] = benchmark::Counter(double(st.iterations()) * B * K, benchmark::Counter::kIsRate);
+  st.counters["FLOPS"] = benchmark::Counter(double(st.iterations()) * B * flops_per_sample, benchmark::Counter::kIsRate);
+}
+
+void BM_cpu_forward_multi(benchmark::State& st) {
+  const int B = static_cast<int>(st.range(0)), K = static_cast<int>(st.range(1));
   const Model m = make_model("driving", default_config("driving", K), ModelKind::Transformer, 1, 0);
   const auto src = random_input(m.config, B);
   std::vector<float> out(static_cast<size_t>(B) * m.config.src_len * K * m.config.out_dim);
   TransformerContext<float> ctx;
+  transformer_forward(m.config, m.members[0].data(), src.data(), B, out.data(), ctx);  // sizes ctx
   for (auto _ : st) {
     transformer_forward(m.config, m.members[0].data(), src.data(), B, out.data(), ctx);
     benchmark::DoNotOptimize(out.data());
   }
-  st.SetItemsProcessed(st.iterations() * B);
+  set_counters(st, B, K, forward_flops(m.config));
 }
-BENCHMARK(BM_host_transformer_forward)->ArgsProduct({{1, 8, 32, 128}, {1}})->UseRealTime()->Unit(benchmark::kMicrosecond);
 
-void BM_host_ensemble_forward(benchmark::State& st) {
-  const int M = static_cast<int>(st.range(0)), B = static_cast<int>(st.range(1));
-  const Model m = make_model("driving", default_config("driving", 1), ModelKind::Ensemble, M, 0);
+void BM_cpu_forward_ensemble(benchmark::State& st) {
+  const int B = static_cast<int>(st.range(0)), K = static_cast<int>(st.range(1));
+  const Model m = make_model("driving", default_config("driving", 1), ModelKind::Ensemble, K, 0);
   const auto src = random_input(m.config, B);
-  std::vector<float> out(static_cast<size_t>(B) * m.config.src_len * M * m.config.out_dim);
+  const size_t part = static_cast<size_t>(B) * m.config.src_len * m.config.out_dim;
+  std::vector<float> out(part * K);  // member-major here; model_forward's interleave is a copy, not timed
+  std::vector<TransformerContext<float>> ctx(K);
+  for (int k = 0; k < K; ++k) transformer_forward(m.config, m.members[k].data(), src.data(), B, out.data() + k * part, ctx[k]);
   for (auto _ : st) {
-    model_forward(m, src.data(), B, out.data());
+#pragma omp parallel for schedule(static) if (K > 1)
+    for (int k = 0; k < K; ++k) transformer_forward(m.config, m.members[k].data(), src.data(), B, out.data() + k * part, ctx[k]);
     benchmark::DoNotOptimize(out.data());
   }
-  st.SetItemsProcessed(st.iterations() * B);
+  set_counters(st, B, K, K * forward_flops(m.config));
 }
-BENCHMARK(BM_host_ensemble_forward)->Args({32, 1})->UseRealTime()->Unit(benchmark::kMicrosecond);
 
-// One optimizer step on a batch (driving, K = 32, mix loss with the state loss): items = samples.
-void BM_host_transformer_train_step(benchmark::State& st) {
-  const int K = static_cast<int>(st.range(0)), B = static_cast<int>(st.range(1));
-  const TransformerConfig c = default_config("driving", K);
-  Model m = make_model("driving", c, ModelKind::Transformer, 1, 0);
+// The full K x B grid for both (none left out); the ensemble at B=1024, K=128 takes about a minute
+// per call on this machine, so MinTime is short and the big points run one iteration each.
+#define MISO_FORWARD_GRID                                                                                  \
+  ->ArgsProduct({{1, 64, 1024}, {1, 2, 4, 8, 16, 32, 64, 128}})->ArgNames({"B", "K"})->UseRealTime()->MinTime(0.1) \
+      ->Unit(benchmark::kMicrosecond)
+BENCHMARK(BM_cpu_forward_multi) MISO_FORWARD_GRID;
+BENCHMARK(BM_cpu_forward_ensemble) MISO_FORWARD_GRID;
+#undef MISO_FORWARD_GRID
+
+// One optimizer step on a batch (mix loss with the state loss): items = samples.
+template <int NX, int NU, int H>
+void train_step(benchmark::State& st, const std::string& task, double lr) {
+  const int B = static_cast<int>(st.range(0)), K = static_cast<int>(st.range(1));
+  const TransformerConfig c = default_config(task, K);
+  Model m = make_model(task, c, ModelKind::Transformer, 1, 0);
   const auto src = random_input(c, B);
-  std::vector<float> y(static_cast<size_t>(B) * c.src_len * K * 2), du(y.size()), grads(m.members[0].size());
-  std::vector<float> us(static_cast<size_t>(B) * 40 * 2, 0.1f), xs(static_cast<size_t>(B) * 41 * 5, 0.f);
-  for (int b = 0; b < B; ++b) xs[static_cast<size_t>(b) * 41 * 5 + 3] = 5.f;
-  const LossWeights w = default_loss_weights("driving", LossKind::Mix);
+  std::vector<float> y(static_cast<size_t>(B) * c.src_len * K * c.out_dim), du(y.size()), grads(m.members[0].size());
+  std::vector<float> us(static_cast<size_t>(B) * H * NU, 0.1f), xs(static_cast<size_t>(B) * (H + 1) * NX, 0.f);
+  const LossWeights w = default_loss_weights(task, LossKind::Mix);
   const auto specs = param_layout(c);
   AdamWState adam = make_adamw_state(static_cast<int64_t>(grads.size()));
   TransformerContext<float> ctx;
@@ -66,38 +95,20 @@ void BM_host_transformer_train_step(benchmark::State& st) {
   for (auto _ : st) {
     const DropoutRng d{0, step++};
     transformer_forward(c, m.members[0].data(), src.data(), B, y.data(), ctx, &d);
-    miso_loss<float>("driving", LossKind::Mix, w, y.data(), us.data(), xs.data(), B, K, du.data());
+    miso_loss<float>(task, LossKind::Mix, w, y.data(), us.data(), xs.data(), B, K, du.data());
     transformer_backward(c, m.members[0].data(), ctx, du.data(), grads.data(), GradientMode::Overwrite);
     clip_grad_norm(grads.data(), static_cast<int64_t>(grads.size()), 2.0);
-    adamw_step({1e-4, 0.9, 0.999, 1e-8, 1e-4}, adam, m.members[0].data(), grads.data(), specs);
+    adamw_step({lr, 0.9, 0.999, 1e-8, 1e-4}, adam, m.members[0].data(), grads.data(), specs);
   }
   st.SetItemsProcessed(st.iterations() * B);
+  st.counters["params"] = double(grads.size());
 }
-BENCHMARK(BM_host_transformer_train_step)->Args({32, 64})->Args({32, 256})->UseRealTime()->Unit(benchmark::kMillisecond);
 
-// Cart-pole (the 2-core CI training target): K = 32, batch 256.
-void BM_host_transformer_train_step_cartpole(benchmark::State& st) {
-  const int K = static_cast<int>(st.range(0)), B = static_cast<int>(st.range(1));
-  const TransformerConfig c = default_config("cartpole", K);
-  Model m = make_model("cartpole", c, ModelKind::Transformer, 1, 0);
-  const auto src = random_input(c, B);
-  std::vector<float> y(static_cast<size_t>(B) * c.src_len * K), du(y.size()), grads(m.members[0].size());
-  std::vector<float> us(static_cast<size_t>(B) * 9, 0.1f), xs(static_cast<size_t>(B) * 10 * 4, 0.f);
-  const LossWeights w = default_loss_weights("cartpole", LossKind::Mix);
-  const auto specs = param_layout(c);
-  AdamWState adam = make_adamw_state(static_cast<int64_t>(grads.size()));
-  TransformerContext<float> ctx;
-  uint32_t step = 0;
-  for (auto _ : st) {
-    const DropoutRng d{0, step++};
-    transformer_forward(c, m.members[0].data(), src.data(), B, y.data(), ctx, &d);
-    miso_loss<float>("cartpole", LossKind::Mix, w, y.data(), us.data(), xs.data(), B, K, du.data());
-    transformer_backward(c, m.members[0].data(), ctx, du.data(), grads.data(), GradientMode::Overwrite);
-    clip_grad_norm(grads.data(), static_cast<int64_t>(grads.size()), 2.0);
-    adamw_step({3e-4, 0.9, 0.999, 1e-8, 1e-4}, adam, m.members[0].data(), grads.data(), specs);
-  }
-  st.SetItemsProcessed(st.iterations() * B);
-}
-BENCHMARK(BM_host_transformer_train_step_cartpole)->Args({32, 256})->UseRealTime()->Unit(benchmark::kMillisecond);
+void BM_cpu_train_step_driving(benchmark::State& st) { train_step<5, 2, 40>(st, "driving", 1e-4); }
+void BM_cpu_train_step_cartpole(benchmark::State& st) { train_step<4, 1, 9>(st, "cartpole", 3e-4); }
+BENCHMARK(BM_cpu_train_step_driving)->ArgsProduct({{64, 256}, {1, 32, 128}})->ArgNames({"B", "K"})->UseRealTime()
+    ->MinTime(0.2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_cpu_train_step_cartpole)->ArgsProduct({{256}, {1, 32}})->ArgNames({"B", "K"})->UseRealTime()->MinTime(0.2)
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace

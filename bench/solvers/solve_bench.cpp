@@ -1,10 +1,13 @@
-// BM_cpu_solve_<task>: one miso::solve call (multiple mode: K optimizer runs per problem, then Λ) at
-// the paper's online budget, B problems x K candidates; everything allocated before the loop.
+// BM_cpu_solve_<task>_<optimizer>: one miso::solve call in multiple mode (K optimizer runs per
+// problem, then Λ) over a B x K x iters grid, iters being the optimizer's iteration cap (box-DDP
+// lqr_iter, MPPI updates, iLQR iterations; the rest of the budget is the online preset). Box-DDP may
+// stop before the cap, so `iters_run` reports the mean iterations actually run per candidate.
+// Problems and candidates are made before the timed loop; solve() itself allocates its result.
 #include <benchmark/benchmark.h>
 
 #include <random>
-#include <thread>
 
+#include "miso/options.hpp"
 #include "miso/sampling.hpp"
 #include "miso/solve.hpp"
 #include "miso/tasks.hpp"
@@ -15,43 +18,59 @@ struct SolveFixture {
   miso::ProblemBatch<float> pb;
   std::vector<float> candidates;
   miso::SolverOptions options;
-  SolveFixture(const std::string& task, int B, int K, bool oracle) {
+  SolveFixture(const std::string& task, miso::Optimizer opt, int B, int K, int iters) {
     pb = miso::sample_problems<float>(task, B, 12345);
     const auto sh = miso::task_shape(task);
     std::mt19937_64 g(1);
     std::normal_distribution<float> n(0.f, 0.3f);
     candidates.resize(static_cast<size_t>(B) * K * sh.horizon * sh.nu);
     for (auto& c : candidates) c = n(g);
-    const auto opt = miso::default_optimizer(task);
-    options = oracle ? miso::oracle_preset(task, opt) : miso::online_preset(task, opt);
+    options = miso::online_preset(task, opt);
+    if (iters > 0) {
+      options.boxddp.iterations = iters;
+      options.mppi.updates = iters;
+      options.ilqr.iterations = iters;
+    }
   }
 };
 
-void run(benchmark::State& st, const std::string& task, miso::Mode mode, bool oracle = false) {
+void run(benchmark::State& st, const std::string& task, miso::Optimizer opt, miso::Mode mode) {
   const int B = static_cast<int>(st.range(0)), K = static_cast<int>(st.range(1));
-  SolveFixture f(task, B, K, oracle);
+  const int iters = st.range(2) > 0 ? static_cast<int>(st.range(2)) : 0;
+  SolveFixture f(task, opt, B, K, iters);
+  double iters_run = 0;
   for (auto _ : st) {
     auto r = miso::solve<float>(f.pb, f.candidates.data(), K, f.options, mode);
     benchmark::DoNotOptimize(r.selected.data());
+    for (int it : r.iterations) iters_run += it;
   }
-  st.SetItemsProcessed(st.iterations() * int64_t(B) * (mode == miso::Mode::Multiple ? K : 1));  // candidate-solves/s
+  const int solves = mode == miso::Mode::Multiple ? K : 1;
+  st.SetItemsProcessed(st.iterations() * int64_t(B) * solves);  // candidate-solves/s
   st.counters["problems/s"] = benchmark::Counter(double(st.iterations()) * B, benchmark::Counter::kIsRate);
+  st.counters["iters_run"] = iters_run / (double(st.iterations()) * B * solves);
 }
 
-void BM_cpu_solve_cartpole(benchmark::State& st) { run(st, "cartpole", miso::Mode::Multiple); }
-void BM_cpu_solve_reacher(benchmark::State& st) { run(st, "reacher", miso::Mode::Multiple); }
-void BM_cpu_solve_driving(benchmark::State& st) { run(st, "driving", miso::Mode::Multiple); }
-void BM_cpu_solve_toy(benchmark::State& st) { run(st, "toy", miso::Mode::Multiple); }
-void BM_cpu_solve_single_driving(benchmark::State& st) { run(st, "driving", miso::Mode::Single); }
-void BM_cpu_solve_oracle_driving(benchmark::State& st) { run(st, "driving", miso::Mode::Multiple, true); }
+using miso::Mode;
+using miso::Optimizer;
+void BM_cpu_solve_cartpole_boxddp(benchmark::State& st) { run(st, "cartpole", Optimizer::BoxDdp, Mode::Multiple); }
+void BM_cpu_solve_reacher_mppi(benchmark::State& st) { run(st, "reacher", Optimizer::Mppi, Mode::Multiple); }
+void BM_cpu_solve_driving_ilqr(benchmark::State& st) { run(st, "driving", Optimizer::Ilqr, Mode::Multiple); }
+void BM_cpu_solve_toy_boxddp(benchmark::State& st) { run(st, "toy", Optimizer::BoxDdp, Mode::Multiple); }
+// Single mode: Λ on the initial candidates, one optimizer run per problem (K only costs rollouts).
+void BM_cpu_solve_single_driving_ilqr(benchmark::State& st) { run(st, "driving", Optimizer::Ilqr, Mode::Single); }
 
-#define MISO_SOLVE_ARGS ->ArgsProduct({{1, 64}, {1, 32}})->ArgNames({"B", "K"})->UseRealTime()->Unit(benchmark::kMicrosecond)
-BENCHMARK(BM_cpu_solve_cartpole) MISO_SOLVE_ARGS;
-BENCHMARK(BM_cpu_solve_reacher) MISO_SOLVE_ARGS;
-BENCHMARK(BM_cpu_solve_driving) MISO_SOLVE_ARGS;
-BENCHMARK(BM_cpu_solve_toy) MISO_SOLVE_ARGS;
-BENCHMARK(BM_cpu_solve_single_driving) MISO_SOLVE_ARGS;
-BENCHMARK(BM_cpu_solve_oracle_driving)->Args({1, 32})->Args({64, 32})->ArgNames({"B", "K"})->UseRealTime()->Unit(benchmark::kMicrosecond);
-#undef MISO_SOLVE_ARGS
+// The full grid; the slowest point (driving, B=1024, K=128, iters=10) is about 10 s per call here,
+// so MinTime is short and such points run one iteration per repetition.
+#define MISO_SOLVE_GRID                                                                                 \
+  ->ArgsProduct({{1, 64, 1024}, {1, 8, 32, 128}, {1, 2, 10}})->ArgNames({"B", "K", "iters"})->UseRealTime() \
+      ->MinTime(0.1)->Unit(benchmark::kMicrosecond)
+BENCHMARK(BM_cpu_solve_cartpole_boxddp) MISO_SOLVE_GRID;
+BENCHMARK(BM_cpu_solve_reacher_mppi) MISO_SOLVE_GRID;
+BENCHMARK(BM_cpu_solve_driving_ilqr) MISO_SOLVE_GRID;
+BENCHMARK(BM_cpu_solve_toy_boxddp)->ArgsProduct({{1, 64, 1024}, {1, 32}, {2}})->ArgNames({"B", "K", "iters"})->UseRealTime()
+    ->MinTime(0.1)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_cpu_solve_single_driving_ilqr)->ArgsProduct({{1, 64, 1024}, {1, 32}, {2}})->ArgNames({"B", "K", "iters"})
+    ->UseRealTime()->MinTime(0.1)->Unit(benchmark::kMicrosecond);
+#undef MISO_SOLVE_GRID
 
 }  // namespace

@@ -4,3 +4,7 @@ list(APPEND MISO_TOOL_SOURCES ${CMAKE_CURRENT_LIST_DIR}/toy.cpp)
 list(APPEND MISO_TOOL_SOURCES ${CMAKE_CURRENT_LIST_DIR}/predict.cpp)
 list(APPEND MISO_TOOL_SOURCES ${CMAKE_CURRENT_LIST_DIR}/solve.cpp ${CMAKE_CURRENT_LIST_DIR}/sample_problems.cpp ${CMAKE_CURRENT_LIST_DIR}/rollout.cpp
   ${CMAKE_CURRENT_LIST_DIR}/datagen.cpp ${CMAKE_CURRENT_LIST_DIR}/eval.cpp ${CMAKE_CURRENT_LIST_DIR}/demo.cpp)
+# bench-report and its library (report/: benchmark and eval JSON, tables, comparison).
+list(APPEND MISO_TOOL_SOURCES ${CMAKE_CURRENT_LIST_DIR}/bench_report.cpp ${CMAKE_CURRENT_LIST_DIR}/../report/bench_json.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/../report/compare.cpp ${CMAKE_CURRENT_LIST_DIR}/../report/format.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/../report/report.cpp)

@@ -62,7 +62,9 @@ std::string render_svg(const LineChart& c, int W, int Hh) {
       if (!std::isfinite(s.y[i])) continue;
       const double e = i < s.err.size() ? s.err[i] : 0;
       x0 = std::min(x0, tx(s.x[i])); x1 = std::max(x1, tx(s.x[i]));
-      y0 = std::min(y0, ty(s.y[i] - e)); y1 = std::max(y1, ty(s.y[i] + e));
+      // On a log axis an error bar reaching zero or below would stretch the axis to 1e-300: clip it.
+      const double lo = c.log_y && s.y[i] - e <= 0 ? s.y[i] : s.y[i] - e;
+      y0 = std::min(y0, ty(lo)); y1 = std::max(y1, ty(s.y[i] + e));
     }
   if (x0 > x1) { x0 = 0; x1 = 1; y0 = 0; y1 = 1; }
   if (x1 - x0 < 1e-12) { x0 -= 0.5; x1 += 0.5; }
@@ -116,7 +118,7 @@ std::string render_svg(const LineChart& c, int W, int Hh) {
     for (size_t i = 0; i < s.x.size(); ++i) {
       if (!std::isfinite(s.y[i])) continue;
       if (i < s.err.size() && s.err[i] > 0)
-        o << "<line x1=\"" << px(s.x[i]) << "\" y1=\"" << py(s.y[i] - s.err[i]) << "\" x2=\"" << px(s.x[i]) << "\" y2=\""
+        o << "<line x1=\"" << px(s.x[i]) << "\" y1=\"" << py(c.log_y && s.y[i] - s.err[i] <= 0 ? s.y[i] : s.y[i] - s.err[i]) << "\" x2=\"" << px(s.x[i]) << "\" y2=\""
           << py(s.y[i] + s.err[i]) << "\" stroke=\"" << col << "\"/>\n";
       if (s.markers) o << "<circle cx=\"" << px(s.x[i]) << "\" cy=\"" << py(s.y[i]) << "\" r=\"3\" fill=\"" << col << "\"/>\n";
     }

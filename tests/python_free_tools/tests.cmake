@@ -2,3 +2,12 @@
 miso_add_test(cli_test ${CMAKE_CURRENT_LIST_DIR}/cli_test.cpp)
 target_compile_definitions(cli_test PRIVATE MISO_BIN="$<TARGET_FILE:miso>")
 add_dependencies(cli_test miso)
+# The report library behind `miso bench-report`, compiled into its test.
+miso_add_test(bench_report_test ${CMAKE_CURRENT_LIST_DIR}/bench_report_test.cpp
+  ${CMAKE_SOURCE_DIR}/python_free_tools/report/bench_json.cpp ${CMAKE_SOURCE_DIR}/python_free_tools/report/compare.cpp
+  ${CMAKE_SOURCE_DIR}/python_free_tools/report/format.cpp ${CMAKE_SOURCE_DIR}/python_free_tools/report/report.cpp
+  ${CMAKE_SOURCE_DIR}/python_free_tools/plot/svg.cpp)
+target_include_directories(bench_report_test PRIVATE ${CMAKE_SOURCE_DIR}/python_free_tools)
+miso_add_test(bench_report_cli_test ${CMAKE_CURRENT_LIST_DIR}/bench_report_cli_test.cpp)
+target_compile_definitions(bench_report_cli_test PRIVATE MISO_BIN="$<TARGET_FILE:miso>")
+add_dependencies(bench_report_cli_test miso)

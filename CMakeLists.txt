@@ -5,6 +5,8 @@ project(miso VERSION 0.1.0 LANGUAGES CXX)
 
 set(MISO_CUDA "AUTO" CACHE STRING "Build the CUDA backend: AUTO (wherever nvcc exists), ON, OFF")
 set_property(CACHE MISO_CUDA PROPERTY STRINGS AUTO ON OFF)
+set(MISO_MPI "AUTO" CACHE STRING "MPI for sharded datagen/eval and data-parallel training: AUTO (wherever found), ON, OFF")
+set_property(CACHE MISO_MPI PROPERTY STRINGS AUTO ON OFF)
 option(MISO_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(MISO_BUILD_BENCH "Build the Google Benchmark programs" ON)
 
@@ -22,6 +24,16 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
+set(MISO_WITH_MPI OFF)   # host/dist builds miso_dist with MPI (MISO_HAVE_MPI) or as one rank without it
+if(MISO_MPI STREQUAL "ON")
+  find_package(MPI REQUIRED COMPONENTS CXX)
+elseif(MISO_MPI STREQUAL "AUTO")
+  find_package(MPI QUIET COMPONENTS CXX)
+endif()
+if(MPI_CXX_FOUND AND NOT MISO_MPI STREQUAL "OFF")
+  set(MISO_WITH_MPI ON)
+endif()
+message(STATUS "miso: MPI ${MISO_WITH_MPI} (MISO_MPI=${MISO_MPI})")
 
 # Include roots are links named after the layer, so "#include "kernels/..."" works from above while
 # host/ code cannot reach "cuda/..." (no include root exposes it).
@@ -54,6 +66,7 @@ endif()
 message(STATUS "miso: CUDA backend ${MISO_WITH_CUDA} (MISO_CUDA=${MISO_CUDA})")
 
 add_subdirectory(python_free_tools)
+target_link_libraries(miso PRIVATE miso_dist)  # mpirun -np N miso datagen|eval|train (host/dist)
 if(MISO_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

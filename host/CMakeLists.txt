@@ -13,3 +13,4 @@ target_link_libraries(miso_host PUBLIC miso_kernels Eigen3::Eigen OpenMP::OpenMP
 target_compile_options(miso_host PRIVATE -Wall -Wextra)
 # Bit-for-bit determinism and CPU/GPU agreement: no fast-math contractions on the host.
 target_compile_options(miso_host PUBLIC -ffp-contract=off)
+include(${CMAKE_CURRENT_SOURCE_DIR}/dist/sources.cmake)  # miso_dist (MPI/NCCL) stands on miso_host

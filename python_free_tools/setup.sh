@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs miso's build dependencies from Debian's packages (only those missing). Needs root or sudo.
 set -euo pipefail
-packages=(cmake ninja-build g++ libeigen3-dev nlohmann-json3-dev libcli11-dev libgtest-dev libbenchmark-dev)
+packages=(cmake ninja-build g++ libeigen3-dev nlohmann-json3-dev libcli11-dev libgtest-dev libbenchmark-dev
+          libopenmpi-dev openmpi-bin)  # MPI: mpirun -np N miso datagen|eval|train (host/dist)
 missing=()
 for p in "${packages[@]}"; do
   dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")

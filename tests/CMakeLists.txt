@@ -13,7 +13,7 @@ function(miso_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
 endfunction()
 
-foreach(module core tasks solvers nn io eval)
+foreach(module core tasks solvers nn io eval dist)
   include(${CMAKE_CURRENT_SOURCE_DIR}/host/${module}/tests.cmake)
 endforeach()
 include(${CMAKE_CURRENT_SOURCE_DIR}/python_free_tools/tests.cmake)

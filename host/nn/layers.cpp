@@ -214,16 +214,18 @@ void attention_backward(S* dqkv, const S* dout, const S* qkv, const S* att, cons
 }
 
 template <class S>
-void dropout_mask(S* mask, int64_t n, double p, uint64_t seed, uint32_t stream, uint32_t site) {
+void dropout_mask(S* mask, int64_t n, double p, uint64_t seed, uint32_t stream, uint32_t site, int64_t first) {
   const S keep = S(1.0 / (1.0 - p));
   const PhiloxKey key{{static_cast<uint32_t>(seed), static_cast<uint32_t>(seed >> 32)}};
 #pragma omp parallel for schedule(static) if (n > 262144)
-  for (int64_t j = 0; j < (n + 3) / 4; ++j) {
+  for (int64_t j = first / 4; j < (first + n + 3) / 4; ++j) {
     const PhiloxCounter ctr{{static_cast<uint32_t>(j), static_cast<uint32_t>(static_cast<uint64_t>(j) >> 32), stream, site}};
     const PhiloxCounter r = philox4x32_10(ctr, key);
-    for (int q = 0; q < 4 && 4 * j + q < n; ++q) {
+    for (int q = 0; q < 4; ++q) {
+      const int64_t i = 4 * j + q - first;
+      if (i < 0 || i >= n) continue;
       const double u = (static_cast<double>(r.c[q]) + 0.5) * (1.0 / 4294967296.0);
-      mask[4 * j + q] = u < p ? S(0) : keep;
+      mask[i] = u < p ? S(0) : keep;
     }
   }
 }
@@ -246,7 +248,7 @@ void dropout_backward(S* dinp, const S* dout, const S* mask, int64_t n) {
   template void gelu_backward<S>(S*, const S*, const S*, int64_t);                                                \
   template void attention_forward<S>(S*, S*, const S*, const S*, int, int, int, int);                             \
   template void attention_backward<S>(S*, const S*, const S*, const S*, const S*, int, int, int, int);            \
-  template void dropout_mask<S>(S*, int64_t, double, uint64_t, uint32_t, uint32_t);                               \
+  template void dropout_mask<S>(S*, int64_t, double, uint64_t, uint32_t, uint32_t, int64_t);                     \
   template void dropout_forward<S>(S*, const S*, const S*, int64_t);                                              \
   template void dropout_backward<S>(S*, const S*, const S*, int64_t);
 MISO_NN_LAYERS_INSTANTIATE(float)

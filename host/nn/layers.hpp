@@ -43,8 +43,9 @@ void attention_backward(S* dqkv, const S* dout, const S* qkv, const S* att, cons
 
 //! Inverted dropout multipliers: mask[i] = 0 with probability p, else 1/(1-p); a pure function of
 //! (seed, stream, site, i) through Philox, so it does not depend on threads or call order.
+//! mask[i] is element first + i of the stream, so a slice of a batch gets the whole batch's masks.
 template <class S>
-void dropout_mask(S* mask, int64_t n, double p, uint64_t seed, uint32_t stream, uint32_t site);
+void dropout_mask(S* mask, int64_t n, double p, uint64_t seed, uint32_t stream, uint32_t site, int64_t first = 0);
 //! out = inp * mask (elementwise; out may alias inp). Backward: dinp += dout * mask.
 template <class S>
 void dropout_forward(S* out, const S* inp, const S* mask, int64_t n);

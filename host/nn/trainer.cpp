@@ -1,6 +1,7 @@
 // The training loop; see trainer.hpp.
 #include "host/nn/trainer.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <nlohmann/json.hpp>
@@ -111,6 +112,10 @@ TrainResult train_model(const io::Dataset& data, const TrainOptions& o) {
   MISO_CHECK(o.batch >= 1 && o.epochs >= 1, "train: batch and epochs must be positive");
   MISO_CHECK(o.val_fraction >= 0 && o.val_fraction < 1, "train: val_fraction must be in [0, 1)");
   MISO_CHECK(o.kind == ModelKind::Transformer || o.config.K == 1, "train: ensemble members are single-output (K = 1)");
+  const DataParallel& dp = o.data_parallel;
+  MISO_CHECK(dp.size >= 1 && dp.rank >= 0 && dp.rank < dp.size, "train: data-parallel rank ", dp.rank, " of ", dp.size);
+  MISO_CHECK(dp.size == 1 || (dp.sum_gradients && dp.sum_values), "train: data parallelism over ", dp.size,
+             " ranks needs sum_gradients and sum_values");
   const auto t_start = std::chrono::steady_clock::now();
 
   // Split (seeded), scalers on the training part, features for every instance.
@@ -222,24 +227,45 @@ TrainResult train_model(const io::Dataset& data, const TrainOptions& o) {
       float* params = model.members[m].data();
       for (size_t begin = 0; begin < order.size(); begin += static_cast<size_t>(o.batch)) {
         const size_t end = std::min(order.size(), begin + static_cast<size_t>(o.batch));
-        const int n = static_cast<int>(end - begin);
-        gather(data, feats, c.src_dim, order, begin, end, b);
-        b.y.resize(static_cast<size_t>(n) * T * K * nu);
-        const DropoutRng drop{o.seed * 1000003ull + static_cast<uint64_t>(m), static_cast<uint32_t>(adam[m].step)};
-        transformer_forward(c, params, b.src.data(), n, b.y.data(), ctx, &drop);
-        to_physical(model.scalers.input_trajectory, b.y, nu, b.u);
-        b.du.resize(b.u.size());
-        const LossTerms r = miso_loss<float>(o.task, o.loss, o.weights, b.u.data(), b.us.data(), b.xs.data(), n, K, b.du.data());
-        MISO_CHECK(std::isfinite(r.total), "train: the loss became non-finite at epoch ", e + 1);
-        const Scaler& su = model.scalers.input_trajectory;
-        if (!su.scale.empty())
-          for (size_t i = 0; i < b.du.size(); ++i) b.du[i] *= static_cast<float>(su.scale[i % nu]);
-        transformer_backward(c, params, ctx, b.du.data(), grads.data(), GradientMode::Overwrite);
+        // This rank's slice [lo, hi) of the batch; its loss is a mean over the slice, so the gradient
+        // is weighted by the slice's share before the ranks' gradients are summed.
+        const size_t lo = begin + static_cast<size_t>(end - begin) * dp.rank / dp.size;
+        const size_t hi = begin + static_cast<size_t>(end - begin) * (dp.rank + 1) / dp.size;
+        const int n = static_cast<int>(hi - lo);
+        LossTerms r;
+        if (n > 0) {
+          gather(data, feats, c.src_dim, order, lo, hi, b);
+          b.y.resize(static_cast<size_t>(n) * T * K * nu);
+          const DropoutRng drop{o.seed * 1000003ull + static_cast<uint64_t>(m), static_cast<uint32_t>(adam[m].step),
+                                static_cast<int64_t>(lo - begin)};
+          transformer_forward(c, params, b.src.data(), n, b.y.data(), ctx, &drop);
+          to_physical(model.scalers.input_trajectory, b.y, nu, b.u);
+          b.du.resize(b.u.size());
+          r = miso_loss<float>(o.task, o.loss, o.weights, b.u.data(), b.us.data(), b.xs.data(), n, K, b.du.data());
+          MISO_CHECK(std::isfinite(r.total), "train: the loss became non-finite at epoch ", e + 1);
+          const Scaler& su = model.scalers.input_trajectory;
+          if (!su.scale.empty())
+            for (size_t i = 0; i < b.du.size(); ++i) b.du[i] *= static_cast<float>(su.scale[i % nu]);
+          if (dp.size > 1) {
+            const float share = static_cast<float>(static_cast<double>(n) / static_cast<double>(end - begin));
+            for (float& g : b.du) g *= share;
+          }
+          transformer_backward(c, params, ctx, b.du.data(), grads.data(), GradientMode::Overwrite);
+        } else {
+          std::fill(grads.begin(), grads.end(), 0.f);
+        }
+        if (dp.sum_gradients) dp.sum_gradients(grads.data(), P);  // the batch's gradient is complete after this
         clip_grad_norm(grads.data(), P, o.clip);
         adamw_step(aopt, adam[m], params, grads.data(), specs);
         loss_sum += r.total * n;
         loss_n += n;
       }
+    }
+    if (dp.sum_values) {
+      double sums[2] = {loss_sum, static_cast<double>(loss_n)};
+      dp.sum_values(sums, 2);
+      loss_sum = sums[0];
+      loss_n = static_cast<int64_t>(sums[1]);
     }
     const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     samples_this_call += loss_n;

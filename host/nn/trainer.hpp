@@ -27,6 +27,16 @@ struct EpochReport {
   double eta_s = 0, elapsed_s = 0;
 };
 
+//! Data parallelism (filled by host/dist from MPI or NCCL): rank `rank` of `size` trains on its
+//! contiguous slice of every batch, and the sums below add a buffer over all ranks in place (called,
+//! when set, after each backward and before clipping; after each epoch with its loss sum and count),
+//! so every rank takes the same AdamW step on the whole batch's gradient. Default: one rank.
+struct DataParallel {
+  int rank = 0, size = 1;
+  std::function<void(float* grads /*(n)*/, int64_t n)> sum_gradients;
+  std::function<void(double* values /*(n)*/, int64_t n)> sum_values;
+};
+
 struct TrainOptions {
   std::string task;
   TransformerConfig config;             //!< per member; default_config(task, K)
@@ -45,6 +55,7 @@ struct TrainOptions {
   std::string resume;                   //!< a checkpoint to continue from
   int stop_after_epochs = -1;           //!< stop after this many epochs in this call, as if interrupted
   std::function<void(const EpochReport&)> progress;
+  DataParallel data_parallel;
 };
 
 struct TrainResult {

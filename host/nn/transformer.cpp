@@ -155,9 +155,10 @@ void transformer_forward(const TransformerConfig& c, const S* params, const S* s
     if (train) {
       const uint32_t site = 3u * static_cast<uint32_t>(l);
       ensure(A.att_mask, A.att.size()); ensure(A.proj_mask, NC); ensure(A.mlp_mask, NC);
-      dropout_mask(A.att_mask.data(), static_cast<int64_t>(A.att_mask.size()), c.dropout, dropout->seed, dropout->step, site + kAttProb);
-      dropout_mask(A.proj_mask.data(), static_cast<int64_t>(NC), c.dropout, dropout->seed, dropout->step, site + kAttResid);
-      dropout_mask(A.mlp_mask.data(), static_cast<int64_t>(NC), c.dropout, dropout->seed, dropout->step, site + kMlpResid);
+      const int64_t r0 = dropout->first_row, att_row = static_cast<int64_t>(NH) * T * T, row = static_cast<int64_t>(T) * C;
+      dropout_mask(A.att_mask.data(), static_cast<int64_t>(A.att_mask.size()), c.dropout, dropout->seed, dropout->step, site + kAttProb, r0 * att_row);
+      dropout_mask(A.proj_mask.data(), static_cast<int64_t>(NC), c.dropout, dropout->seed, dropout->step, site + kAttResid, r0 * row);
+      dropout_mask(A.mlp_mask.data(), static_cast<int64_t>(NC), c.dropout, dropout->seed, dropout->step, site + kMlpResid, r0 * row);
     } else {
       A.att_mask.clear(); A.proj_mask.clear(); A.mlp_mask.clear();
     }

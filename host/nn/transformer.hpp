@@ -56,6 +56,7 @@ void init_params(const TransformerConfig& cfg, S* params, uint64_t seed);
 struct DropoutRng {
   uint64_t seed = 0;
   uint32_t step = 0;
+  int64_t first_row = 0;  //!< batch row of this call's first sample (a data-parallel slice of a batch)
 };
 
 //! What forward caches for backward (sized for B on first use; reused across calls).

@@ -1,8 +1,11 @@
 // `miso datagen` (closed-loop warm-start pass, then oracle relabelling) and `miso datagen merge`.
+// Under mpirun the seed range is split into one contiguous block per rank and rank 0 merges the
+// blocks into --out (host/dist/datagen_dist.hpp): the same file as one process writes.
 #include <cstdio>
 #include <iostream>
 
 #include "command_registry.hpp"
+#include "host/dist/datagen_dist.hpp"
 #include "miso/datagen.hpp"
 #include "miso/error.hpp"
 #include "solver_cli.hpp"
@@ -37,7 +40,8 @@ MISO_COMMAND(
     "datagen",
     "Generate a training dataset: closed-loop warm-start episodes with the online optimizer, then the oracle "
     "re-solves every logged instance from the same warm start. Resumable: rerun the same command after an "
-    "interruption. Subcommand `merge` joins shards made with disjoint --seed-range.",
+    "interruption. Subcommand `merge` joins shards made with disjoint --seed-range. Under `mpirun -np N` each "
+    "rank generates one contiguous block of the seeds and rank 0 merges them into --out (same bytes as one process).",
     [](CLI::App& sub) {
       auto f = std::make_shared<DatagenFlags>();
       sub.add_option("--task", f->task, "toy | cartpole | reacher | driving");
@@ -50,7 +54,9 @@ MISO_COMMAND(
       merge->add_option("--out", f->merge_out, "merged dataset")->required();
       merge->add_option("shards", f->shards, "shard files")->required();
       return [f, merge]() {
+        const miso::dist::Communicator& comm = miso::dist::Communicator::world();
         if (merge->parsed()) {
+          if (!comm.root()) return 0;  // one merge, not one per rank
           miso::merge_datasets(f->shards, f->merge_out);
           std::cout << "merged " << f->shards.size() << " shards into " << f->merge_out << "\n";
           return 0;
@@ -68,9 +74,12 @@ MISO_COMMAND(
         o.steps = f->steps;
         o.chunk_episodes = f->chunk;
         o.out = f->out;
-        miso::run_datagen(o);
-        std::cout << "wrote " << f->out << "\n";
-        return 0;
+        return miso::dist::run_ranked(comm, [&] {
+          miso::dist::run_datagen_sharded(o, comm);
+          if (comm.size() == 1) std::cout << "wrote " << f->out << "\n";
+          else if (comm.root()) std::cout << "wrote " << f->out << " (" << comm.size() << " ranks)\n";
+          return 0;
+        });
       };
     });
 

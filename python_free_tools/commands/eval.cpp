@@ -1,10 +1,13 @@
 // `miso eval`: every initializer on a task, one-off or sequential, single or multiple optimizers;
-// a table on stdout, JSON, and SVG pictures (argmin heatmap; cost vs K with --K-sweep).
+// a table on stdout, JSON, and SVG pictures (argmin heatmap; cost vs K with --K-sweep). Under mpirun
+// each rank evaluates one contiguous block of the episodes and rank 0 merges and writes everything
+// (host/dist/eval_dist.hpp): the same JSON as one process.
 #include <cstdio>
 #include <iostream>
 
 #include "command_registry.hpp"
 #include "eval_table.hpp"
+#include "host/dist/eval_dist.hpp"
 #include "miso/error.hpp"
 #include "miso/evaluate.hpp"
 #include "miso/problem_file.hpp"
@@ -73,7 +76,8 @@ MISO_COMMAND(
     "Evaluate initializers: warm-start, warm-start-perturb, regression, regression-perturb, multi-output, ensemble, "
     "miso-pd, miso-wta, miso-mix, miso-{pd,wta,mix}-star (the warm start added as candidate 0), oracle. Reports "
     "mean +- SE of the optimizer's objective (one-off: over instances of warm-start test episodes; sequential: over "
-    "episodes), the share of instances not worse than the warm start, and how often each candidate was selected.",
+    "episodes), the share of instances not worse than the warm start, and how often each candidate was selected. "
+    "Under `mpirun -np N` the episodes are split into one block per rank; rank 0 prints and writes the merged report.",
     [](CLI::App& sub) {
       auto f = std::make_shared<EvalFlags>();
       sub.add_option("--task", f->task, "toy | cartpole | reacher | driving")->required();
@@ -91,59 +95,63 @@ MISO_COMMAND(
       sub.add_option("--svg", f->svg, "write pictures here (argmin heatmap; with --K-sweep the cost-vs-K chart, heatmap beside)");
       miso::tools::add_solver_flags(sub, f->solver, "--noise-seed");
       return [f]() {
-        miso::EvalOptions o;
-        o.task = f->task;
-        o.setting = miso::parse_setting(f->setting);
-        o.mode = miso::parse_mode(f->mode);
-        o.methods = split(f->methods);
-        o.models_dir = f->models.empty() ? std::string(MISO_BUNDLED_MODELS_DIR) : f->models;
-        o.episodes = f->episodes;
-        o.first_seed = f->first_seed;
-        o.steps = f->steps;
-        o.perturb_sigma = f->sigma;
-        o.seed = f->solver.seed;
-        o.online = miso::tools::make_solver_options(f->solver, f->task);
-        auto oracle_flags = f->solver;
-        oracle_flags.preset = "oracle";
-        oracle_flags.iters = oracle_flags.linesearch = oracle_flags.samples = -1;
-        o.oracle = miso::tools::make_solver_options(oracle_flags, f->task);
-        std::vector<int> ks = f->k_sweep.empty() ? std::vector<int>{f->K} : f->k_sweep;
-        nlohmann::json all = nlohmann::json::array();
-        std::vector<miso::EvalReport> reports;
-        for (int K : ks) {
-          o.K = K;
-          reports.push_back(miso::run_eval(o));
-          miso::tools::print_eval_table(reports.back(), stdout);
-          all.push_back(reports.back().to_json());
-        }
-        if (!f->json.empty()) miso::write_json_file(f->json, ks.size() == 1 ? all[0] : nlohmann::json{{"sweep", all}});
-        if (!f->svg.empty()) {
-          if (ks.size() == 1) {
-            miso::tools::write_argmin_heatmap(reports[0], f->svg);
-          } else {
-            miso::plot::LineChart c;
-            c.title = f->task + " (" + f->setting + ", " + f->mode + "): mean cost vs K";
-            c.xlabel = "K (number of initial solutions)";
-            c.ylabel = "mean cost J (+- SE)";
-            c.log_x = true;
-            for (size_t m = 0; m < o.methods.size(); ++m) {
-              miso::plot::Series s;
-              s.name = o.methods[m];
-              for (size_t i = 0; i < ks.size(); ++i) {
-                s.x.push_back(ks[i]);
-                s.y.push_back(reports[i].rows[m].mean);
-                s.err.push_back(reports[i].rows[m].se);
-              }
-              c.series.push_back(s);
-            }
-            miso::plot::write_chart(f->svg, c);
-            std::string heat = f->svg;
-            heat.insert(heat.size() - 4, "-argmin");
-            miso::tools::write_argmin_heatmap(reports.back(), heat);
+        const miso::dist::Communicator& comm = miso::dist::Communicator::world();
+        return miso::dist::run_ranked(comm, [&] {
+          miso::EvalOptions o;
+          o.task = f->task;
+          o.setting = miso::parse_setting(f->setting);
+          o.mode = miso::parse_mode(f->mode);
+          o.methods = split(f->methods);
+          o.models_dir = f->models.empty() ? std::string(MISO_BUNDLED_MODELS_DIR) : f->models;
+          o.episodes = f->episodes;
+          o.first_seed = f->first_seed;
+          o.steps = f->steps;
+          o.perturb_sigma = f->sigma;
+          o.seed = f->solver.seed;
+          o.online = miso::tools::make_solver_options(f->solver, f->task);
+          auto oracle_flags = f->solver;
+          oracle_flags.preset = "oracle";
+          oracle_flags.iters = oracle_flags.linesearch = oracle_flags.samples = -1;
+          o.oracle = miso::tools::make_solver_options(oracle_flags, f->task);
+          std::vector<int> ks = f->k_sweep.empty() ? std::vector<int>{f->K} : f->k_sweep;
+          nlohmann::json all = nlohmann::json::array();
+          std::vector<miso::EvalReport> reports;
+          for (int K : ks) {
+            o.K = K;
+            reports.push_back(miso::dist::run_eval_sharded(o, comm));
+            if (comm.root()) miso::tools::print_eval_table(reports.back(), stdout);
+            all.push_back(reports.back().to_json());
           }
-          std::cout << "pictures: " << f->svg << "\n";
-        }
-        return 0;
+          if (!comm.root()) return 0;  // rank 0 holds the merged reports and writes them
+          if (!f->json.empty()) miso::write_json_file(f->json, ks.size() == 1 ? all[0] : nlohmann::json{{"sweep", all}});
+          if (!f->svg.empty()) {
+            if (ks.size() == 1) {
+              miso::tools::write_argmin_heatmap(reports[0], f->svg);
+            } else {
+              miso::plot::LineChart c;
+              c.title = f->task + " (" + f->setting + ", " + f->mode + "): mean cost vs K";
+              c.xlabel = "K (number of initial solutions)";
+              c.ylabel = "mean cost J (+- SE)";
+              c.log_x = true;
+              for (size_t m = 0; m < o.methods.size(); ++m) {
+                miso::plot::Series s;
+                s.name = o.methods[m];
+                for (size_t i = 0; i < ks.size(); ++i) {
+                  s.x.push_back(ks[i]);
+                  s.y.push_back(reports[i].rows[m].mean);
+                  s.err.push_back(reports[i].rows[m].se);
+                }
+                c.series.push_back(s);
+              }
+              miso::plot::write_chart(f->svg, c);
+              std::string heat = f->svg;
+              heat.insert(heat.size() - 4, "-argmin");
+              miso::tools::write_argmin_heatmap(reports.back(), heat);
+            }
+            std::cout << "pictures: " << f->svg << "\n";
+          }
+          return 0;
+        });
       };
     });
 

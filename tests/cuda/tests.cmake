@@ -5,3 +5,6 @@ miso_add_test(cuda_fused_forward_test ${CMAKE_CURRENT_LIST_DIR}/fused_forward_te
 target_link_libraries(cuda_fused_forward_test PRIVATE miso_cuda)
 miso_add_test(cuda_batch_ops_test ${CMAKE_CURRENT_LIST_DIR}/batch_ops_test.cpp)
 target_link_libraries(cuda_batch_ops_test PRIVATE miso_cuda)
+# Host only (no GPU needed): the device box-DDP code compiled for the host vs the CPU reference.
+miso_add_test(cuda_boxddp_port_test ${CMAKE_CURRENT_LIST_DIR}/boxddp_port_test.cpp)
+target_link_libraries(cuda_boxddp_port_test PRIVATE miso_cuda)

@@ -9,7 +9,7 @@ install(DIRECTORY host/include/miso python_free_tools/include/miso DESTINATION $
 install(DIRECTORY kernels DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.hpp")
 install(DIRECTORY host DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.hpp"
         PATTERN "include" EXCLUDE PATTERN "cmake" EXCLUDE)
-set(MISO_EXPORTED_TARGETS miso_kernels miso_host miso_tool)
+set(MISO_EXPORTED_TARGETS miso_kernels miso_host miso_dist miso_tool)
 if(TARGET miso_cuda)
   install(DIRECTORY cuda DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h" PATTERN "*.cuh"
           PATTERN "*.hpp")

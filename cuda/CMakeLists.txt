@@ -11,8 +11,13 @@ set(MISO_CUDA_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/solvers/solve_reacher.cu
   ${CMAKE_CURRENT_SOURCE_DIR}/solvers/solve_driving.cu)
 add_library(miso_cuda STATIC ${MISO_CUDA_SOURCES})
-target_include_directories(miso_cuda PUBLIC ${MISO_INCLUDE_ROOTS}/cuda)
+target_include_directories(miso_cuda PUBLIC $<BUILD_INTERFACE:${MISO_INCLUDE_ROOTS}/cuda> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(miso_cuda PUBLIC miso_host CUDA::cudart)
 target_compile_definitions(miso_cuda PUBLIC MISO_HAS_CUDA=1)
-target_compile_options(miso_cuda PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr -fmad=false -Xptxas=-warn-spills>)
+# PUBLIC: a user's .cu that instantiates the kernels for its task (cuda/register_task.cuh) needs the same
+# flags (-fmad=false keeps the GPU's float arithmetic that of the CPU reference).
+target_compile_options(miso_cuda PUBLIC $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr -fmad=false>
+  PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:-Xptxas=-warn-spills>)
 set_target_properties(miso_cuda PROPERTIES CUDA_SEPARABLE_COMPILATION OFF POSITION_INDEPENDENT_CODE ON)
+set_target_properties(miso_cuda PROPERTIES EXPORT_NAME cuda)
+add_library(miso::cuda ALIAS miso_cuda)

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 #include <mutex>
+#include <type_traits>
 #include <vector>
 
 #include "cuda/common/buffer.h"
@@ -60,10 +61,38 @@ dev::Options make_device_options(const SolverOptions& so, int nx, int nu, int ho
   return o;
 }
 
+namespace {
+struct TaskKernels {
+  std::string name;
+  LaunchSolveFn<float> f = nullptr;
+  LaunchSolveFn<double> d = nullptr;
+};
+struct KernelTable {
+  std::mutex mu;
+  std::vector<TaskKernels> tasks;
+};
+KernelTable& kernel_table() {
+  static KernelTable* t = new KernelTable;  // never destroyed (see context())
+  return *t;
+}
+template <class S>
+LaunchSolveFn<S> find_kernels(const std::string& task) {
+  KernelTable& t = kernel_table();
+  std::lock_guard<std::mutex> lock(t.mu);
+  for (const auto& k : t.tasks)
+    if (k.name == task) {
+      if constexpr (std::is_same_v<S, float>) return k.f;
+      else return k.d;
+    }
+  throw Error("CUDA solve: task '" + task + "' has no GPU kernels (built-ins: call miso::cuda::register_backend(); "
+              "your own task: miso::cuda::register_task<Task>() from cuda/register_task.cuh)");
+}
+}  // namespace
+
 template <class S>
 void launch_solve(const std::string& task, const SolveView<S>& v, const dev::Options& o, Mode mode, DeviceSelection sel,
                   SolverImpl impl, cudaStream_t stream) {
-  with_task(task, [&](auto t) { launch_solve_task<decltype(t), S>(v, o, mode, sel, impl, stream); });
+  find_kernels<S>(task)(v, o, mode, sel, impl, stream);
 }
 
 namespace {
@@ -187,7 +216,32 @@ SolveResult<S> registered_solve(const ProblemBatch<S>& pb, const S* candidates, 
 }
 }  // namespace
 
-void register_backend() { register_cuda_solve(&registered_solve<float>, &registered_solve<double>); }
+void register_task_kernels(const std::string& name, LaunchSolveFn<float> f, LaunchSolveFn<double> d) {
+  MISO_CHECK(f != nullptr && d != nullptr, "register_task_kernels: null kernels for task '", name, "'");
+  set_cuda_solve(name, &registered_solve<float>, &registered_solve<double>);  // throws unless registered on the host
+  KernelTable& t = kernel_table();
+  std::lock_guard<std::mutex> lock(t.mu);
+  for (auto& k : t.tasks)
+    if (k.name == name) {
+      k.f = f;
+      k.d = d;
+      return;
+    }
+  t.tasks.push_back({name, f, d});
+}
+
+template <class Task>
+void register_builtin() {
+  register_task_kernels(Task::kName, &launch_solve_task<Task, float>, &launch_solve_task<Task, double>);
+}
+
+void register_backend() {
+  register_cuda_solve(&registered_solve<float>, &registered_solve<double>);
+  register_builtin<ToyTask>();
+  register_builtin<CartpoleTask>();
+  register_builtin<ReacherTask>();
+  register_builtin<DrivingTask>();
+}
 
 #define MISO_CUDA_INSTANTIATE_SOLVE(S)                                                                              \
   template void launch_solve<S>(const std::string&, const SolveView<S>&, const dev::Options&, Mode, DeviceSelection, \

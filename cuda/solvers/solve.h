@@ -8,6 +8,7 @@
 #include <cuda_runtime_api.h>
 
 #include <cstdint>
+#include <string>
 
 #include "cuda/solvers/device_options.h"
 #include "miso/solve.hpp"
@@ -68,7 +69,16 @@ template <class S>
 SolveResult<S> solve(const ProblemBatch<S>& problems, const S* candidates, int K, const SolverOptions& options, Mode mode,
                      const Selection<S>& selection = {});
 
-//! Makes miso::solve(..., Backend::Cuda) run on the GPU (fills the hook of miso/backend.hpp).
+//! Makes miso::solve(..., Backend::Cuda) run on the GPU for the built-in tasks (fills the hook of
+//! miso/backend.hpp and the registry's per-task CUDA slots). User tasks: cuda/register_task.cuh.
 void register_backend();
+
+//! One task's kernels, as launch_solve runs them.
+template <class S>
+using LaunchSolveFn = void (*)(const SolveView<S>&, const dev::Options&, Mode, DeviceSelection, SolverImpl, cudaStream_t);
+
+//! Makes task `name` (already in the host registry, miso::register_task) solvable on the GPU:
+//! launch_solve finds its kernels and Backend::Cuda routes it here. Registering again replaces.
+void register_task_kernels(const std::string& name, LaunchSolveFn<float> f, LaunchSolveFn<double> d);
 
 }  // namespace miso::cuda

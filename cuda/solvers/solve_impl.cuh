@@ -11,6 +11,7 @@
 #include "cuda/solvers/ilqr.cuh"
 #include "cuda/solvers/mppi.cuh"
 #include "cuda/solvers/solve.h"
+#include "kernels/tasks/violation.hpp"
 #include "miso/options.hpp"
 
 namespace miso::cuda {
@@ -45,11 +46,9 @@ __global__ void initial_rollout_kernel(typename Task::Params p, SolveView<S> v) 
 //! Thread b -> problem b: Λ over its K candidates (select_candidate in the reference).
 template <class Task, class S>
 __global__ void select_kernel(typename Task::Params p, SolveView<S> v, DeviceSelection sel) {
-  constexpr int NU = Task::NU, H = Task::H;
+  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
   const int b = blockIdx.x * blockDim.x + threadIdx.x;
   if (b >= v.B) return;
-  S lb[NU], ub[NU];
-  Task::template control_bounds<S>(p, lb, ub);
   int best = -1;
   double best_score = 0;
   for (int k = 0; k < v.K; ++k) {
@@ -57,16 +56,9 @@ __global__ void select_kernel(typename Task::Params p, SolveView<S> v, DeviceSel
     const double c = static_cast<double>(v.cost[i]);
     if (!km::isfinite(c)) continue;
     double s = c;
-    if (sel.cost_plus_violation) {
-      const S* u = v.u + i * H * NU;
-      double viol = 0;
-      for (int t = 0; t < H; ++t)
-        for (int j = 0; j < NU; ++j) {
-          const double uj = u[t * NU + j];
-          viol += fmax(0.0, uj - double(ub[j])) + fmax(0.0, double(lb[j]) - uj);
-        }
-      s = c + sel.beta * viol;
-    }
+    if (sel.cost_plus_violation)  // the CPU's definition (kernels/tasks/violation.hpp)
+      s = c + sel.beta * selection_violation<Task, S>(p, v.u + i * H * NU, v.x + i * (H + 1) * NX,
+                                                      v.ref + static_cast<long long>(b) * (H + 1) * NX);
     if (km::isfinite(s) && (best < 0 || s < best_score)) { best = k; best_score = s; }
   }
   v.selected[b] = best;

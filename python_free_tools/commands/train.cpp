@@ -110,7 +110,7 @@ MISO_COMMAND(
           o.seed = f->seed;
           o.val_fraction = f->val_fraction;
           o.val_every = f->val_every;
-          o.standardize = f->task != "toy";
+          o.standardize = !miso::find_task(f->task).traits.toy_network;  // §10: the toy trains unstandardized
           o.best_out = f->out;
           o.checkpoint = f->checkpoint.empty() ? default_checkpoint(f->out) : f->checkpoint;
           o.resume = f->resume;

@@ -26,7 +26,7 @@ template <class S>
 std::vector<S> random_candidates(const std::string& task, int B, int K, std::uint64_t seed) {
   const TaskShape sh = task_shape(task);
   std::vector<double> lb(sh.nu), ub(sh.nu);
-  with_task(task, [&](auto t) {
+  with_builtin_task(task, [&](auto t) {
     using T = decltype(t);
     T::template control_bounds<double>(typename T::Params{}, lb.data(), ub.data());
   });

@@ -38,7 +38,7 @@ struct PortResult {
 template <class S>
 PortResult<S> port_boxddp(const ProblemBatch<S>& pb, const S* cands, int K, const SolverOptions& so) {
   PortResult<S> r;
-  with_task(pb.task, [&](auto t) {
+  with_builtin_task(pb.task, [&](auto t) {
     using T = decltype(t);
     constexpr int NX = T::NX, NU = T::NU, H = T::H;
     const typename T::Params p{};

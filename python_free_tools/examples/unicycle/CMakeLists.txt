@@ -15,10 +15,22 @@ else()
   set(UNICYCLE_BUILD_TESTS ${MISO_BUILD_TESTS})
 endif()
 
-# The task: its registration is the only source that instantiates miso's templates for it.
+# The task: its registration is the only source that instantiates miso's templates for it; where
+# miso has its CUDA backend, unicycle_cuda.cu instantiates the GPU kernels as well.
 add_library(unicycle_task STATIC register_unicycle.cpp)
 target_include_directories(unicycle_task PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(unicycle_task PUBLIC miso::miso)
+if(TARGET miso::cuda)
+  if(NOT CMAKE_CUDA_COMPILER)  # standalone build against a CUDA-enabled install
+    if(NOT DEFINED CMAKE_CUDA_ARCHITECTURES)
+      set(CMAKE_CUDA_ARCHITECTURES 90)
+    endif()
+    enable_language(CUDA)
+  endif()
+  target_sources(unicycle_task PRIVATE unicycle_cuda.cu)
+  target_link_libraries(unicycle_task PUBLIC miso::cuda)
+  target_compile_definitions(unicycle_task PUBLIC UNICYCLE_HAS_CUDA=1)
+endif()
 
 # `miso-unicycle`: the miso tool with the task registered (every subcommand accepts --task unicycle).
 add_executable(miso-unicycle unicycle_main.cpp)

@@ -8,6 +8,10 @@
 
 namespace unicycle {
 
+#if defined(UNICYCLE_HAS_CUDA)
+void register_unicycle_cuda();  // unicycle_cuda.cu
+#endif
+
 namespace {
 
 // splitmix64: a tiny reproducible stream, enough for a sampler (any seeded RNG will do).
@@ -49,6 +53,9 @@ void register_unicycle_task() {
   t.reference_format = miso::ReferenceFormat::Goal;
   t.violation_beta = 100;  // Λ = argmin J + 100 * (control-box excess + obstacle penetration)
   miso::register_task<UnicycleTask>(t, &sample_unicycle_problem);  // the plant: the model itself
+#if defined(UNICYCLE_HAS_CUDA)
+  register_unicycle_cuda();  // --backend cuda
+#endif
 }
 
 }  // namespace unicycle

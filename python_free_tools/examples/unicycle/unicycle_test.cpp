@@ -14,6 +14,10 @@
 #include "register_unicycle.hpp"
 #include "unicycle_task.hpp"
 
+#if defined(UNICYCLE_HAS_CUDA)
+#include "cuda/device_info.h"
+#endif
+
 namespace {
 
 using unicycle::UnicycleTask;
@@ -166,6 +170,36 @@ TEST_F(Unicycle, OracleSolveImprovesOnTheInitialGuessAndStaysFinite) {
     ASSERT_TRUE(std::isfinite(r.cost[b]));
     EXPECT_LT(r.cost[b], 0.5f * r.initial_cost[b]) << "problem " << b;
   }
+}
+
+// The task's GPU kernels (unicycle_cuda.cu) against the CPU solver: same selection, costs within
+// float tolerance (the GPU runs the same float operations, -fmad=false; the bound allows for libm's
+// sin/cos differing from CUDA's by an ulp, amplified over 20 steps and 2 iterations).
+TEST_F(Unicycle, GpuSolveMatchesCpu) {
+#if !defined(UNICYCLE_HAS_CUDA)
+  GTEST_SKIP() << "miso was built without CUDA";
+#else
+  if (miso::cuda::visible_device_count() == 0) GTEST_SKIP() << "no CUDA device visible";
+  constexpr int B = 256, K = 8;
+  const auto pb = miso::sample_problems<float>("unicycle", B, 900);
+  std::mt19937_64 g(std::random_device{}());
+  std::uniform_real_distribution<float> V(0.2f, 1.4f), W(-0.4f, 0.4f);
+  std::vector<float> cands(static_cast<size_t>(B) * K * H * NU);
+  for (size_t i = 0; i < cands.size(); i += NU) { cands[i] = V(g); cands[i + 1] = W(g); }
+  for (auto opt : {miso::Optimizer::BoxDdp, miso::Optimizer::Ilqr, miso::Optimizer::Mppi}) {
+    const auto o = miso::online_preset("unicycle", opt);
+    const auto sel = miso::violation_selection<float>(100);
+    const auto cpu = miso::solve<float>(pb, cands.data(), K, o, miso::Mode::Multiple, sel, miso::Backend::Cpu);
+    const auto gpu = miso::solve<float>(pb, cands.data(), K, o, miso::Mode::Multiple, sel, miso::Backend::Cuda);
+    int same_selection = 0;
+    for (size_t i = 0; i < cpu.cost.size(); ++i) {
+      ASSERT_TRUE(std::isfinite(gpu.cost[i])) << "candidate " << i;
+      ASSERT_NEAR(gpu.cost[i], cpu.cost[i], 1e-3f * (1 + std::abs(cpu.cost[i]))) << miso::optimizer_name(opt) << " candidate " << i;
+    }
+    for (int b = 0; b < B; ++b) same_selection += gpu.selected[b] == cpu.selected[b];
+    EXPECT_GE(same_selection, B * 95 / 100) << miso::optimizer_name(opt);  // ties within float rounding may flip
+  }
+#endif
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
+#include <thread>
 
 #if defined(MISO_HAVE_MPI)
 #include <mpi.h>
@@ -36,6 +37,19 @@ void finalize_at_exit() {
   int finalized = 0;
   MPI_Finalized(&finalized);
   if (!finalized) MPI_Finalize();
+}
+
+// Waits for every rank without spinning: MPI's blocking collectives busy-poll, which on a machine with
+// fewer free cores than ranks takes CPU from the ranks still working (a rank done with its shard would
+// slow down the others, and the merge on rank 0). For the coarse waits only, not per training step.
+void quiet_barrier() {
+  MPI_Request req;
+  mpi_check(MPI_Ibarrier(MPI_COMM_WORLD, &req), "MPI_Ibarrier");
+  for (int done = 0;;) {
+    mpi_check(MPI_Test(&req, &done, MPI_STATUS_IGNORE), "MPI_Test");
+    if (done) return;
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
 }
 
 // MPI counts are int: long buffers go in pieces.
@@ -78,7 +92,7 @@ const Communicator& Communicator::world() {
 
 void Communicator::barrier() const {
 #if defined(MISO_HAVE_MPI)
-  if (mpi_) mpi_check(MPI_Barrier(MPI_COMM_WORLD), "MPI_Barrier");
+  if (mpi_) quiet_barrier();
 #endif
 }
 
@@ -145,6 +159,9 @@ void Communicator::check(const std::string& local_error) const {
     if (!local_error.empty()) throw CollectiveError(local_error);
     return;
   }
+#if defined(MISO_HAVE_MPI)
+  quiet_barrier();  // ranks reach this after unequal amounts of work
+#endif
   const std::vector<std::string> errors = gather(local_error);
   std::string msg;
   for (size_t r = 0; r < errors.size(); ++r)

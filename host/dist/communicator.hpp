@@ -34,6 +34,7 @@ class Communicator {
   bool root() const { return rank_ == 0; }
   bool uses_mpi() const { return mpi_; }
 
+  //! Waits for every rank, sleeping rather than spinning a core while it waits.
   void barrier() const;
   //! v (n) = the elementwise sum of every rank's v, on every rank (MPI_Allreduce).
   void sum(float* v, int64_t n) const;
@@ -42,8 +43,8 @@ class Communicator {
   std::vector<std::string> gather(const std::string& mine) const;
   //! Rank 0's string on every rank.
   std::string broadcast(const std::string& from_root) const;
-  //! Call on every rank after local work with "" or what went wrong there. If any rank failed,
-  //! throws CollectiveError on every rank naming each failed rank and its message.
+  //! Call on every rank after local work with "" or what went wrong there (waits like barrier()). If
+  //! any rank failed, throws CollectiveError on every rank naming each failed rank and its message.
   void check(const std::string& local_error) const;
   //! Ends every rank of the job with this exit code (MPI_Abort), or the process when serial.
   [[noreturn]] void abort(int code) const;

@@ -2,6 +2,7 @@
 #include "host/dist/communicator.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <climits>
 #include <cstdio>
 #include <cstdlib>

@@ -1,7 +1,8 @@
 // `miso datagen` over MPI ranks: rank r generates the r-th contiguous block of the seed range
-// (shard.hpp) with the ordinary run_datagen into its own shard file, resumable like any run; once
-// every shard is complete, rank 0 merges them in seed order into OUT (written to a temporary file,
-// then renamed) and removes them. The merged file has the same bytes as one process's, since every
+// (shard.hpp) with the ordinary run_datagen into its own shard file, resumable like any run (rerun
+// with the same number of ranks: the blocks, and so the shard names, depend on it); once every shard
+// is complete, rank 0 merges them in seed order into OUT (written to a temporary file, then renamed)
+// and removes them. Rank 0 reads the shards back, so every rank must see OUT's directory. The merged file has the same bytes as one process's, since every
 // episode's rows depend only on its seed (miso/datagen.hpp).
 #pragma once
 

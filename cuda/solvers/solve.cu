@@ -26,7 +26,12 @@ const char* solver_impl_name(SolverImpl impl) {
 }
 bool supports(Optimizer, SolverImpl) { return true; }  // every optimizer has both versions
 SolverImpl default_impl(const SolverOptions& o, long long candidates) {
-  const bool warp = o.optimizer == Optimizer::Mppi && (o.mppi.samples >= 32 || candidates <= 4096);
+  bool warp = false;
+  switch (o.optimizer) {
+    case Optimizer::Mppi: warp = o.mppi.samples >= 32 || candidates <= 4096; break;
+    case Optimizer::BoxDdp: warp = candidates <= 4096; break;
+    case Optimizer::Ilqr: warp = candidates <= 1024; break;
+  }
   return warp ? SolverImpl::warp_per_candidate : SolverImpl::thread_per_candidate;
 }
 

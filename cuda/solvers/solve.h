@@ -21,10 +21,12 @@ namespace miso::cuda {
 enum class SolverImpl { thread_per_candidate, warp_per_candidate };
 const char* solver_impl_name(SolverImpl impl);
 bool supports(Optimizer o, SolverImpl impl);
-//! The shipped default: thread_per_candidate, except MPPI with at least 32 samples, or with at most
-//! 4096 candidates in the launch (the GPU is not full, and lanes cut the latency): warp_per_candidate.
-//! (Measured on an H100, bench/results/cuda_*: 3 samples, B=1024 x K=32: thread 0.27 ms, warp 1.6 ms;
-//! B=1: thread 178 us, warp 97 us.)
+//! The shipped default: warp_per_candidate while the launch does not fill the GPU, else
+//! thread_per_candidate: MPPI with >= 32 samples or <= 4096 candidates, box-DDP with <= 4096,
+//! iLQR with <= 1024. (H100, bench/results/cuda_2026-12-14_h100_kscaling.*, online presets, thread
+//! / warp: box-DDP cart-pole B=64 x K=32 175 / 129 us, B=64 x K=128 184 / 412 us; iLQR driving
+//! B=1024 x K=1 495 / 367 us, B=64 x K=32 453 / 634 us; MPPI reacher, 3 samples, B=1024 x K=32
+//! 272 us / 1.57 ms, B=1 x K=32 177 / 98 us.)
 SolverImpl default_impl(const SolverOptions& o, long long candidates);
 
 //! Device arrays of one call (all row-major, sizes from the task and B, K).

@@ -7,6 +7,8 @@
 // GELU not counted), so it is a lower bound on the work done.
 #include <benchmark/benchmark.h>
 
+#include <omp.h>
+
 #include <random>
 
 #include "host/nn/adamw.hpp"
@@ -59,11 +61,17 @@ void BM_cpu_forward_ensemble(benchmark::State& st) {
   const auto src = random_input(m.config, B);
   const size_t part = static_cast<size_t>(B) * m.config.src_len * m.config.out_dim;
   std::vector<float> out(part * K);  // member-major here; model_forward's interleave is a copy, not timed
-  std::vector<TransformerContext<float>> ctx(K);
-  for (int k = 0; k < K; ++k) transformer_forward(m.config, m.members[k].data(), src.data(), B, out.data() + k * part, ctx[k]);
-  for (auto _ : st) {
+  // One activation context per thread, reused by its members: one per member would hold K copies of
+  // the B=1024 activations (about 0.7 GB each) and run out of memory at K = 32.
+  std::vector<TransformerContext<float>> ctx(static_cast<size_t>(omp_get_max_threads()));
+  auto forward_all = [&] {
 #pragma omp parallel for schedule(static) if (K > 1)
-    for (int k = 0; k < K; ++k) transformer_forward(m.config, m.members[k].data(), src.data(), B, out.data() + k * part, ctx[k]);
+    for (int k = 0; k < K; ++k)
+      transformer_forward(m.config, m.members[k].data(), src.data(), B, out.data() + k * part, ctx[omp_get_thread_num()]);
+  };
+  forward_all();  // sizes the contexts before the timed loop
+  for (auto _ : st) {
+    forward_all();
     benchmark::DoNotOptimize(out.data());
   }
   set_counters(st, B, K, K * forward_flops(m.config));

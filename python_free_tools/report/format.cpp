@@ -26,7 +26,11 @@ std::string fmt_time(double ns, double sd_ns) {
   else if (a >= 1e6) unit = "ms", scale = 1e6;
   else if (a >= 1e3) unit = "µs", scale = 1e3;
   std::string s = fmt_number(ns / scale);
-  if (sd_ns >= 0) s += " ± " + fmt_number(sd_ns / scale);
+  if (sd_ns >= 0) {  // two significant digits: the spread of a few repetitions is not known better
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.2g", sd_ns / scale);
+    s += std::string(" ± ") + buf;
+  }
   return s + " " + unit;
 }
 
@@ -45,6 +49,7 @@ std::string context_line(const nlohmann::json& c) {
   else if (!str("host_name").empty()) add("host " + str("host_name"));
   if (c.contains("num_cpus") && c["num_cpus"].is_number()) add(std::to_string(c["num_cpus"].get<int>()) + " CPUs");
   if (!str("card").empty()) add(str("card"));
+  if (!str("omp_num_threads").empty() && str("omp_num_threads") != "unset") add("OMP_NUM_THREADS=" + str("omp_num_threads"));
   if (!str("date").empty()) add(str("date"));
   if (!str("commit").empty()) add("commit " + str("commit"));
   if (!str("uptime").empty()) add("load " + str("uptime"));

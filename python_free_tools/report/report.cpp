@@ -47,7 +47,7 @@ plot::LineChart sweep_chart(const std::vector<Row>& rows, const std::string& op,
   plot::LineChart c;
   c.log_x = c.log_y = true;
   c.xlabel = x_arg;
-  c.ylabel = throughput ? "items per second" : "wall time per call (ms, mean ± sd)";
+  c.ylabel = throughput ? "problems per second (B / time)" : "wall time per call (ms, mean ± sd)";
   c.title = op + (throughput ? ": throughput vs " : ": latency vs ") + x_arg;
   std::map<std::string, std::set<int>> files_of_backend;
   for (const auto& r : rows)
@@ -56,10 +56,10 @@ plot::LineChart sweep_chart(const std::vector<Row>& rows, const std::string& op,
   for (const auto& r : rows) {
     if (r.m->op != op || !r.m->error.empty() || r.m->arg(x_arg) < 0) continue;
     double y = r.m->time_ns / 1e6, e = r.m->has_spread() ? r.m->stddev_ns / 1e6 : 0;
-    if (throughput) {
-      const auto it = r.m->counters.find("items_per_second");
-      if (it == r.m->counters.end()) continue;
-      y = it->second, e = 0;
+    if (throughput) {  // B / time: the same measure for every benchmark and backend, whatever it counts as items
+      const int64_t B = r.m->arg("B");
+      if (B <= 0 || r.m->time_ns <= 0) continue;
+      y = double(B) * 1e9 / r.m->time_ns, e = 0;
     }
     const std::string name = series_name(r, files_of_backend[r.m->backend].size() > 1, {x_arg});
     if (!index.count(name)) {
@@ -98,6 +98,7 @@ void sources_section(std::ostringstream& md, const std::vector<BenchFile>& bench
     md << "- #" << i + 1 << " `" << f.path << "`: " << context_line(f.context) << "\n";
     if (f.context.contains("command") && f.context["command"].is_string())
       md << "  command: `" << f.context["command"].get<std::string>() << "`\n";
+    if (f.context.contains("note") && f.context["note"].is_string()) md << "  note: " << f.context["note"].get<std::string>() << "\n";
   }
   for (const auto& e : evals)
     md << "- `" << e.path << "`: miso eval, " << e.task << ", " << e.setting << ", " << e.mode << " (" << e.optimizer << ")\n";
@@ -150,9 +151,11 @@ void ensemble_section(std::ostringstream& md, Report& rep, const std::vector<Row
         tables << "\n";
       }
       tables << "\nratio = ensemble time / multi-output time.\n\n";
+      static const char* colors[] = {"#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b"};
       for (int64_t B : Bs)
         for (int pass = 0; pass < 2; ++pass) {
           plot::Series s;
+          s.color = colors[(chart.series.size() / 2) % 6];  // multi and ensemble of one B share a color
           s.name = backend + (pass ? " ensemble" : " multi") + " B=" + std::to_string(B);
           s.dashed = pass == 1;
           for (int64_t K : Ks)
@@ -170,8 +173,8 @@ void ensemble_section(std::ostringstream& md, Report& rep, const std::vector<Row
   rep.charts.emplace_back(file, chart);
 }
 
-void backend_section(std::ostringstream& md, const std::vector<Row>& rows) {
-  // (op, args) -> backend -> first measurement seen
+// CPU vs other backends over rows whose (op, args) match; "" when no op ran on both.
+std::string backend_table(const std::vector<Row>& rows) {
   std::vector<std::pair<std::string, std::string>> keys;
   std::map<std::pair<std::string, std::string>, std::map<std::string, const Measurement*>> by;
   std::set<std::string> backends;
@@ -180,19 +183,12 @@ void backend_section(std::ostringstream& md, const std::vector<Row>& rows) {
     const auto key = std::make_pair(r.m->op, r.m->args_text());
     if (!by.count(key)) keys.push_back(key);
     auto& slot = by[key][r.m->backend];
-    if (!slot) slot = r.m;
+    if (!slot) slot = r.m;  // the first file given wins
     backends.insert(r.m->backend);
   }
   std::vector<std::string> others;
   for (const auto& b : backends)
     if (b != "cpu") others.push_back(b);
-  md << "## CPU vs other backends\n\n";
-  if (!backends.count("cpu") || others.empty()) {
-    md << "No benchmark of these files ran on the CPU and another backend with the same arguments"
-       << (backends.empty() ? "" : " (backends here: " + [&] { std::string s; for (const auto& b : backends) s += (s.empty() ? "" : ", ") + b; return s; }() + ")")
-       << ".\n\n";
-    return;
-  }
   std::ostringstream t;
   t << "| op | args | cpu |";
   for (const auto& b : others) t << " " << b << " | cpu / " << b << " |";
@@ -212,12 +208,55 @@ void backend_section(std::ostringstream& md, const std::vector<Row>& rows) {
     for (const auto& b : others) {
       const auto it = m.find(b);
       if (it == m.end()) t << " — | — |";
-      else t << " " << fmt_time(it->second->time_ns) << " | " << fmt_fixed(c->time_ns / it->second->time_ns, 1) << "× |";
+      else t << " " << fmt_time(it->second->time_ns) << " | " << fmt_number(c->time_ns / it->second->time_ns) << "× |";
     }
     t << "\n";
   }
-  if (n == 0) md << "No benchmark ran on the CPU and another backend with the same op name and arguments.\n\n";
-  else md << t.str() << "\nBoth sides are means; cpu / X > 1: X is faster.\n\n";
+  return n ? t.str() : std::string();
+}
+
+// Same-machine tables (a file holding CPU twins of its GPU benchmarks), then the CPU of CPU-only
+// files against the other backends of the other files (different machines).
+void backend_section(std::ostringstream& md, const std::vector<Row>& rows, size_t files) {
+  md << "## CPU vs other backends\n\n";
+  std::vector<std::set<std::string>> backends(files);
+  for (const auto& r : rows) backends[r.file].insert(r.m->backend);
+  bool any = false;
+  std::vector<Row> cpu_only, others;
+  std::string cpu_files, other_files;
+  for (size_t f = 0; f < files; ++f) {
+    std::vector<Row> sub;
+    for (const auto& r : rows)
+      if (r.file == static_cast<int>(f)) sub.push_back(r);
+    const bool mixed = backends[f].count("cpu") && backends[f].size() >= 2;
+    if (mixed) {
+      const std::string t = backend_table(sub);
+      if (!t.empty()) {
+        md << "### Same machine (file #" << f + 1 << ")\n\n" << t << "\n";
+        any = true;
+      }
+    }
+    if (backends[f].size() == 1 && backends[f].count("cpu")) {
+      cpu_only.insert(cpu_only.end(), sub.begin(), sub.end());
+      cpu_files += (cpu_files.empty() ? "#" : ", #") + std::to_string(f + 1);
+    } else {
+      bool has_other = false;
+      for (const auto& r : sub)
+        if (r.m->backend != "cpu") others.push_back(r), has_other = true;
+      if (has_other) other_files += (other_files.empty() ? "#" : ", #") + std::to_string(f + 1);
+    }
+  }
+  if (!cpu_only.empty() && !others.empty()) {
+    std::vector<Row> both = cpu_only;
+    both.insert(both.end(), others.begin(), others.end());
+    const std::string t = backend_table(both);
+    if (!t.empty()) {
+      md << "### CPU of file " << cpu_files << " vs the other backends of file " << other_files << " (different machines)\n\n" << t << "\n";
+      any = true;
+    }
+  }
+  if (any) md << "Means; cpu / X > 1: X is faster.\n\n";
+  else md << "No benchmark of these files ran on the CPU and another backend with the same op name and arguments.\n\n";
 }
 
 void chart_sections(std::ostringstream& md, Report& rep, const std::vector<Row>& rows, const ReportOptions& o) {
@@ -237,7 +276,7 @@ void chart_sections(std::ostringstream& md, Report& rep, const std::vector<Row>&
     }
   }
   if (!lat.str().empty()) md << "## Latency vs K\n\nOne series per backend and fixed other arguments.\n\n" << lat.str() << "\n";
-  if (!thr.str().empty()) md << "## Throughput vs B\n\nitems/s as each benchmark counts them (samples, problems or candidate-solves).\n\n" << thr.str() << "\n";
+  if (!thr.str().empty()) md << "## Throughput vs B\n\nProblems (samples) per second = B / wall time per call, comparable across benchmarks and backends.\n\n" << thr.str() << "\n";
 }
 
 void tables_section(std::ostringstream& md, const std::vector<BenchFile>& benches) {
@@ -358,7 +397,7 @@ Report build_report(const std::vector<BenchFile>& benches, const std::vector<Eva
   md << "# " << o.title << "\n\n";
   sources_section(md, benches, evals);
   ensemble_section(md, rep, rows, o);
-  backend_section(md, rows);
+  backend_section(md, rows, benches.size());
   chart_sections(md, rep, rows, o);
   cost_section(md, rep, evals, o);
   tables_section(md, benches);

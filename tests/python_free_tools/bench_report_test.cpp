@@ -163,10 +163,13 @@ const miso::plot::LineChart* chart(const Report& r, const std::string& file) {
 TEST(BenchReport, TablesChartsAndCpuVsGpu) {
   const BenchFile cpu = parse_bench_json(bench_doc({entry("BM_cpu_forward_multi/B:1/K:1", 500, "us", 2000),
                                                     entry("BM_cpu_forward_multi/B:1/K:2", 1, "ms", 1000),
+                                                    entry("BM_cpu_forward_multi/B:64/K:2", 8, "ms", 8000),
                                                     entry("BM_cpu_forward_ensemble/B:1/K:1", 0.5, "ms", 2000),
                                                     entry("BM_cpu_forward_ensemble/B:1/K:2", 4, "ms", 250)}),
                                          "cpu.json");
-  const BenchFile gpu = parse_bench_json(bench_doc({entry("BM_cuda_forward_multi/B:1/K:2", 100, "us")}), "gpu.json");
+  // The GPU file holds a CPU twin measured on its own machine.
+  const BenchFile gpu = parse_bench_json(
+      bench_doc({entry("BM_cuda_forward_multi/B:1/K:2", 100, "us"), entry("BM_cpu_forward_multi/B:1/K:2", 2, "ms")}), "gpu.json");
   const json sweep = {{"sweep",
                        {{{"task", "cartpole"}, {"setting", "one-off"}, {"mode", "multiple"}, {"optimizer", "box-ddp"}, {"K", 1},
                          {"rows", {{{"method", "miso-wta"}, {"mean", 9.0}, {"se", 0.5}, {"n", 100}}}}},
@@ -177,7 +180,11 @@ TEST(BenchReport, TablesChartsAndCpuVsGpu) {
   const std::string& md = r.markdown;
   EXPECT_NE(md.find("| 2 | 1 ms | 4 ms | 4.00× |"), std::string::npos) << md;       // ensemble / multi
   EXPECT_NE(md.find("| 1 | 500 µs | 500 µs | 1.00× |"), std::string::npos) << md;
-  EXPECT_NE(md.find("| forward_multi | B=1 K=2 | 1 ms | 100 µs | 10.0× |"), std::string::npos) << md;  // cpu / cuda
+  const size_t same = md.find("### Same machine (file #2)"), cross = md.find("### CPU of file #1 vs the other backends of file #2");
+  ASSERT_NE(same, std::string::npos) << md;
+  ASSERT_NE(cross, std::string::npos) << md;
+  EXPECT_EQ(md.find("| forward_multi | B=1 K=2 | 2 ms | 100 µs | 20× |"), md.find("| forward_multi", same)) << md;
+  EXPECT_EQ(md.find("| forward_multi | B=1 K=2 | 1 ms | 100 µs | 10× |"), md.find("| forward_multi", cross)) << md;
   EXPECT_NE(md.find("| miso-wta | 9 ± 0.5 | 8 ± 0.4 |"), std::string::npos) << md;
   EXPECT_NE(md.find("| 1 | 2 | 1 ms | 1 | 1 k/s |"), std::string::npos) << md;        // the per-benchmark table
   EXPECT_NE(md.find("commit abc1234"), std::string::npos) << md;
@@ -189,10 +196,16 @@ TEST(BenchReport, TablesChartsAndCpuVsGpu) {
   EXPECT_EQ(ens->series[1].y, (std::vector<double>{0.5, 4.0}));
   const miso::plot::LineChart* lat = chart(r, "latency_vs_K_forward_multi.svg");
   ASSERT_NE(lat, nullptr);
-  ASSERT_EQ(lat->series.size(), 2u);  // cpu B=1 over K = 1, 2 and cuda B=1 at K = 2
-  EXPECT_EQ(lat->series[0].name, "cpu B=1");
+  ASSERT_EQ(lat->series.size(), 4u);  // cpu #1 B=1 over K = 1, 2, cpu #1 B=64, cuda B=1 and cpu #2 B=1 at K = 2
+  EXPECT_EQ(lat->series[0].name, "cpu #1 B=1");
+  EXPECT_EQ(lat->series[2].name, "cuda B=1");
   EXPECT_EQ(lat->series[0].x, (std::vector<double>{1, 2}));
   EXPECT_EQ(lat->series[0].y, (std::vector<double>{0.5, 1.0}));
+  const miso::plot::LineChart* thr = chart(r, "throughput_vs_B_forward_multi.svg");
+  ASSERT_NE(thr, nullptr);
+  ASSERT_EQ(thr->series[1].name, "cpu #1 K=2");  // problems per second = B / time
+  EXPECT_EQ(thr->series[1].x, (std::vector<double>{1, 64}));
+  EXPECT_EQ(thr->series[1].y, (std::vector<double>{1000, 8000}));
   const miso::plot::LineChart* cost = chart(r, "cost_vs_K_cartpole_one-off_multiple.svg");
   ASSERT_NE(cost, nullptr);
   EXPECT_EQ(cost->series[0].y, (std::vector<double>{9.0, 8.0}));

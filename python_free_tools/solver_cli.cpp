@@ -7,7 +7,7 @@
 namespace miso::tools {
 
 void add_solver_flags(CLI::App& app, SolverFlags& f, const std::string& seed_flag) {
-  app.add_option("--optimizer", f.optimizer, "box-ddp | mppi | ilqr (default: the paper's for the task: cartpole/toy box-ddp, reacher mppi, driving ilqr)");
+  app.add_option("--optimizer", f.optimizer, "box-ddp | mppi | ilqr (default: the task's, TaskTraits::optimizer: cartpole/toy box-ddp, reacher mppi, driving ilqr)");
   app.add_option("--preset", f.preset, "online | oracle budget preset the other flags start from")->capture_default_str();
   app.add_option("--iters", f.iters, "iterations: box-DDP lqr_iter, iLQR iterations, MPPI updates (online: 2, 2, 1)");
   app.add_option("--linesearch", f.linesearch, "box-DDP max_linesearch_iter (online 1, oracle 3)");

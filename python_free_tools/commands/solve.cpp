@@ -22,7 +22,7 @@ MISO_COMMAND("solve",
              "\"iterations\", \"diverged\", \"controls\".",
              [](CLI::App& sub) {
                auto f = std::make_shared<SolveFlags>();
-               sub.add_option("--task", f->task, "toy | cartpole | reacher | driving (must match the file)")->required();
+               sub.add_option("--task", f->task, ::miso::tools::task_option_help() + " (must match the file)")->required();
                sub.add_option("--problems", f->problems, "input problems JSON")->required();
                sub.add_option("--out", f->out, "output JSON (written atomically)")->required();
                sub.add_option("--mode", f->mode, "single: select on initial costs, refine one; multiple: refine all, then select")

@@ -24,7 +24,7 @@ echo "running: $cmd (load before: $load_before)" >&2
 # go there; the command and the load averages are added to the context afterwards.
 "$build/bin/miso_bench" --benchmark_filter="$filter" --benchmark_repetitions="$reps" \
   --benchmark_out="$json.partial" --benchmark_out_format=json \
-  --benchmark_context="cpu=$cpu ($(nproc) cores),commit=$commit,date=$(date -u +%FT%TZ),omp_num_threads=${OMP_NUM_THREADS:-unset}" \
+  --benchmark_context="cpu=$cpu ($(nproc --all) cores),commit=$commit,date=$(date -u +%FT%TZ),omp_num_threads=${OMP_NUM_THREADS:-unset}" \
   > "$out/${date}_cpu_kscaling${suffix}.txt"
 load_after=$(uptime | sed 's/.*load average: //')
 jq --arg cmd "$cmd" --arg load "before: $load_before; after: $load_after" \

@@ -17,6 +17,7 @@ namespace {
 struct Row {
   int file = 0;
   const Measurement* m = nullptr;
+  std::string machine;  //!< "2-core" from the file's num_cpus ("#<file>" without it): files of one machine share a series
 };
 
 bool is_rate(const std::string& k) {
@@ -33,10 +34,10 @@ std::vector<std::string> ops_in_order(const std::vector<Row>& rows) {
   return ops;
 }
 
-// Series name: backend, the file when the same backend+op comes from several files, other args.
-std::string series_name(const Row& r, bool tag_file, const std::vector<std::string>& skip) {
+// Series name: backend, the machine when the same backend+op ran on several, other args.
+std::string series_name(const Row& r, bool tag_machine, const std::vector<std::string>& skip) {
   std::string s = r.m->backend.empty() ? r.m->op : r.m->backend;
-  if (tag_file) s += " #" + std::to_string(r.file + 1);
+  if (tag_machine) s += " " + r.machine;
   const std::string a = r.m->args_text(skip);
   return a.empty() ? s : s + " " + a;
 }
@@ -49,19 +50,34 @@ plot::LineChart sweep_chart(const std::vector<Row>& rows, const std::string& op,
   c.xlabel = x_arg;
   c.ylabel = throughput ? "problems per second (B / time)" : "wall time per call (ms, mean ± sd)";
   c.title = op + (throughput ? ": throughput vs " : ": latency vs ") + x_arg;
-  std::map<std::string, std::set<int>> files_of_backend;
+  std::map<std::string, std::set<std::string>> machines_of_backend;
+  std::set<std::string> names;
+  std::set<int64_t> ks;
   for (const auto& r : rows)
-    if (r.m->op == op) files_of_backend[r.m->backend].insert(r.file);
+    if (r.m->op == op && r.m->arg(x_arg) >= 0) {
+      machines_of_backend[r.m->backend].insert(r.machine);
+      names.insert(r.m->backend + r.machine + r.m->args_text({x_arg}));
+      if (r.m->arg("K") >= 0) ks.insert(r.m->arg("K"));
+    }
+  // A legend beyond about a dozen entries is unreadable: keep four K values (ends and two between).
+  std::set<int64_t> keep_k = ks;
+  if (names.size() > 12 && x_arg != "K" && ks.size() > 4) {
+    const std::vector<int64_t> v(ks.begin(), ks.end());
+    const size_t n = v.size();
+    keep_k = {v[0], v[n / 3], v[2 * n / 3], v[n - 1]};
+    c.title += " (K thinned to 4 values)";
+  }
   std::map<std::string, size_t> index;
   for (const auto& r : rows) {
     if (r.m->op != op || !r.m->error.empty() || r.m->arg(x_arg) < 0) continue;
+    if (r.m->arg("K") >= 0 && !keep_k.count(r.m->arg("K"))) continue;
     double y = r.m->time_ns / 1e6, e = r.m->has_spread() ? r.m->stddev_ns / 1e6 : 0;
     if (throughput) {  // B / time: the same measure for every benchmark and backend, whatever it counts as items
       const int64_t B = r.m->arg("B");
       if (B <= 0 || r.m->time_ns <= 0) continue;
       y = double(B) * 1e9 / r.m->time_ns, e = 0;
     }
-    const std::string name = series_name(r, files_of_backend[r.m->backend].size() > 1, {x_arg});
+    const std::string name = series_name(r, machines_of_backend[r.m->backend].size() > 1, {x_arg});
     if (!index.count(name)) {
       index[name] = c.series.size();
       plot::Series s;
@@ -118,24 +134,26 @@ void ensemble_section(std::ostringstream& md, Report& rep, const std::vector<Row
     if (at == std::string::npos) continue;
     std::string multi_op = ens_op;
     multi_op.replace(at, 8, "multi");
-    std::set<std::pair<int, std::string>> fb;  // (file, backend) having the ensemble op
+    // (machine, backend) having the ensemble op: files of one machine (e.g. a run split by B) form one table
+    std::vector<std::pair<std::string, std::string>> fb;
     for (const auto& r : rows)
-      if (r.m->op == ens_op) fb.insert({r.file, r.m->backend});
-    for (const auto& [file, backend] : fb) {
+      if (r.m->op == ens_op && std::find(fb.begin(), fb.end(), std::make_pair(r.machine, r.m->backend)) == fb.end())
+        fb.emplace_back(r.machine, r.m->backend);
+    for (const auto& [machine, backend] : fb) {
       auto find = [&](const std::string& op, int64_t B, int64_t K) -> const Measurement* {
         for (const auto& r : rows)
-          if (r.file == file && r.m->backend == backend && r.m->op == op && r.m->arg("B") == B && r.m->arg("K") == K && r.m->error.empty())
+          if (r.machine == machine && r.m->backend == backend && r.m->op == op && r.m->arg("B") == B && r.m->arg("K") == K && r.m->error.empty())
             return r.m;
         return nullptr;
       };
       std::set<int64_t> Bs, Ks;
       for (const auto& r : rows)
-        if (r.file == file && r.m->backend == backend && r.m->op == ens_op) Bs.insert(r.m->arg("B")), Ks.insert(r.m->arg("K"));
+        if (r.machine == machine && r.m->backend == backend && r.m->op == ens_op) Bs.insert(r.m->arg("B")), Ks.insert(r.m->arg("K"));
       bool any = false;
       for (int64_t K : Ks)
         for (int64_t B : Bs) any = any || (find(multi_op, B, K) && find(ens_op, B, K));
       if (!any) continue;
-      tables << "### " << backend << ": `" << multi_op << "` vs `" << ens_op << "` (file #" << file + 1 << ")\n\n| K |";
+      tables << "### " << backend << ": `" << multi_op << "` vs `" << ens_op << "` (" << machine << " machine)\n\n| K |";
       for (int64_t B : Bs) tables << " B=" << B << " multi | B=" << B << " ensemble | ratio |";
       tables << "\n|---:|";
       for (size_t i = 0; i < Bs.size(); ++i) tables << "---:|---:|---:|";
@@ -156,7 +174,7 @@ void ensemble_section(std::ostringstream& md, Report& rep, const std::vector<Row
         for (int pass = 0; pass < 2; ++pass) {
           plot::Series s;
           s.color = colors[(chart.series.size() / 2) % 6];  // multi and ensemble of one B share a color
-          s.name = backend + (pass ? " ensemble" : " multi") + " B=" + std::to_string(B);
+          s.name = backend + (fb.size() > 1 && backend == "cpu" ? " " + machine : std::string()) + (pass ? " ensemble" : " multi") + " B=" + std::to_string(B);
           s.dashed = pass == 1;
           for (int64_t K : Ks)
             if (const Measurement* m = find(pass ? ens_op : multi_op, B, K)) {
@@ -391,7 +409,13 @@ Report build_report(const std::vector<BenchFile>& benches, const std::vector<Eva
   MISO_CHECK(!benches.empty() || !evals.empty(), "bench-report: no input files");
   std::vector<Row> rows;
   for (size_t f = 0; f < benches.size(); ++f)
-    for (const auto& m : benches[f].runs) rows.push_back({static_cast<int>(f), &m});
+    for (const auto& m : benches[f].runs) {
+      const auto& c = benches[f].context;
+      const std::string machine = c.contains("num_cpus") && c["num_cpus"].is_number_integer()
+                                      ? std::to_string(c["num_cpus"].get<int>()) + "-core"
+                                      : "#" + std::to_string(f + 1);
+      rows.push_back({static_cast<int>(f), &m, machine});
+    }
   Report rep;
   std::ostringstream md;
   md << "# " << o.title << "\n\n";

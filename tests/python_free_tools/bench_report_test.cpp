@@ -167,9 +167,10 @@ TEST(BenchReport, TablesChartsAndCpuVsGpu) {
                                                     entry("BM_cpu_forward_ensemble/B:1/K:1", 0.5, "ms", 2000),
                                                     entry("BM_cpu_forward_ensemble/B:1/K:2", 4, "ms", 250)}),
                                          "cpu.json");
-  // The GPU file holds a CPU twin measured on its own machine.
-  const BenchFile gpu = parse_bench_json(
-      bench_doc({entry("BM_cuda_forward_multi/B:1/K:2", 100, "us"), entry("BM_cpu_forward_multi/B:1/K:2", 2, "ms")}), "gpu.json");
+  // The GPU file holds a CPU twin measured on its own (16-core) machine.
+  json gpu_doc = bench_doc({entry("BM_cuda_forward_multi/B:1/K:2", 100, "us"), entry("BM_cpu_forward_multi/B:1/K:2", 2, "ms")});
+  gpu_doc["context"]["num_cpus"] = 16;
+  const BenchFile gpu = parse_bench_json(gpu_doc, "gpu.json");
   const json sweep = {{"sweep",
                        {{{"task", "cartpole"}, {"setting", "one-off"}, {"mode", "multiple"}, {"optimizer", "box-ddp"}, {"K", 1},
                          {"rows", {{{"method", "miso-wta"}, {"mean", 9.0}, {"se", 0.5}, {"n", 100}}}}},
@@ -196,14 +197,15 @@ TEST(BenchReport, TablesChartsAndCpuVsGpu) {
   EXPECT_EQ(ens->series[1].y, (std::vector<double>{0.5, 4.0}));
   const miso::plot::LineChart* lat = chart(r, "latency_vs_K_forward_multi.svg");
   ASSERT_NE(lat, nullptr);
-  ASSERT_EQ(lat->series.size(), 4u);  // cpu #1 B=1 over K = 1, 2, cpu #1 B=64, cuda B=1 and cpu #2 B=1 at K = 2
-  EXPECT_EQ(lat->series[0].name, "cpu #1 B=1");
+  ASSERT_EQ(lat->series.size(), 4u);  // the 2-core cpu at B=1 over K = 1, 2 and at B=64, cuda B=1, the 16-core cpu B=1
+  EXPECT_EQ(lat->series[0].name, "cpu 2-core B=1");
+  EXPECT_EQ(lat->series[3].name, "cpu 16-core B=1");
   EXPECT_EQ(lat->series[2].name, "cuda B=1");
   EXPECT_EQ(lat->series[0].x, (std::vector<double>{1, 2}));
   EXPECT_EQ(lat->series[0].y, (std::vector<double>{0.5, 1.0}));
   const miso::plot::LineChart* thr = chart(r, "throughput_vs_B_forward_multi.svg");
   ASSERT_NE(thr, nullptr);
-  ASSERT_EQ(thr->series[1].name, "cpu #1 K=2");  // problems per second = B / time
+  ASSERT_EQ(thr->series[1].name, "cpu 2-core K=2");  // problems per second = B / time
   EXPECT_EQ(thr->series[1].x, (std::vector<double>{1, 64}));
   EXPECT_EQ(thr->series[1].y, (std::vector<double>{1000, 8000}));
   const miso::plot::LineChart* cost = chart(r, "cost_vs_K_cartpole_one-off_multiple.svg");
@@ -246,6 +248,20 @@ TEST(BenchReport, BadInputGivesErrorsNamingFileAndField) {
   write(tmp("eval_only.json"), valid_eval.dump());
   expect_error([] { read_bench_file(tmp("eval_only.json")); }, {"eval report"});
   expect_error([] { build_report({}, {}); }, {"no input"});
+}
+
+TEST(BenchReport, ThroughputChartKeepsFourKValuesWhenTheLegendWouldOverflow) {
+  std::vector<json> e;
+  for (int B : {1, 2})
+    for (int K = 1; K <= 16; ++K) e.push_back(entry("BM_cpu_op/B:" + std::to_string(B) + "/K:" + std::to_string(K), 1));
+  const Report r = build_report({parse_bench_json(bench_doc(e), "f.json")}, {});
+  const miso::plot::LineChart* thr = chart(r, "throughput_vs_B_op.svg");
+  ASSERT_NE(thr, nullptr);
+  ASSERT_EQ(thr->series.size(), 4u);
+  EXPECT_EQ(thr->series[0].name, "cpu K=1");
+  EXPECT_EQ(thr->series[1].name, "cpu K=6");  // sorted K 1..16: indices 0, 5, 10, 15
+  EXPECT_EQ(thr->series[3].name, "cpu K=16");
+  EXPECT_EQ(chart(r, "latency_vs_K_op.svg")->series.size(), 2u);  // K is the x axis there: nothing dropped
 }
 
 TEST(BenchReport, ErroredBenchmarksAreMarkedNotAveraged) {

@@ -42,6 +42,12 @@ TaskEntry* find_locked(Registry& r, const std::string& name) {
   return nullptr;
 }
 
+std::string names_locked(const Registry& r) {
+  std::string s;
+  for (const auto& e : r.entries) s += (s.empty() ? "" : ", ") + e.name;
+  return s;
+}
+
 Registry& registry() {
   static Registry r;
   static std::once_flag builtins;
@@ -69,9 +75,7 @@ const TaskEntry& find_task(const std::string& name) {
   Registry& r = registry();
   std::lock_guard<std::mutex> lock(r.mu);
   if (const TaskEntry* e = find_locked(r, name)) return *e;
-  std::string known;
-  for (const auto& e : r.entries) known += (known.empty() ? "" : ", ") + e.name;
-  throw Error("unknown task '" + name + "' (registered: " + known + ")");
+  throw Error("unknown task '" + name + "' (registered: " + names_locked(r) + ")");
 }
 
 bool has_task(const std::string& name) {
@@ -89,9 +93,9 @@ std::vector<std::string> registered_task_names() {
 }
 
 std::string registered_task_list() {
-  std::string s;
-  for (const auto& n : registered_task_names()) s += (s.empty() ? "" : ", ") + n;
-  return s;
+  Registry& r = registry();
+  std::lock_guard<std::mutex> lock(r.mu);
+  return names_locked(r);
 }
 
 void set_cuda_solve(const std::string& name, TaskSolveFn<float> f, TaskSolveFn<double> d) {

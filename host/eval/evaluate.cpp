@@ -148,13 +148,23 @@ ProblemBatch<float> batch_of(const std::string& task, const Instances& in) {
   return pb;
 }
 
+// What checking MISO*'s guarantee needs, looked up once per evaluation.
+struct GuaranteeCheck {
+  Selection<float> selection;
+  TaskViolationFn<float> violation;
+  Mode mode;
+  explicit GuaranteeCheck(const EvalOptions& o)
+      : selection(selection_of(o)), violation(find_task(o.task).violation<float>()), mode(o.mode) {}
+};
+
 // Checks MISO*'s guarantee for one solve against the warm-start candidate (index 0) of that solve.
 // Under a violation selection the guarantee is on Λ's score (multiple mode), not on J alone.
-void check_guarantee(const Method& m, const SolveResult<float>& r, const float* refs /*(B,H+1,NX)*/, const EvalOptions& o,
-                     const std::string& where) {
+// episode < 0: a one-off instance.
+void check_guarantee(const Method& m, const SolveResult<float>& r, const float* refs /*(B,H+1,NX)*/, const GuaranteeCheck& g,
+                     int episode = -1, int step = -1) {
   if (!m.with_warm_start) return;
-  const Selection<float> selection = selection_of(o);
-  const TaskViolationFn<float> violation = find_task(o.task).violation<float>();
+  const Selection<float>& selection = g.selection;
+  const TaskViolationFn<float> violation = g.violation;
   const size_t per_u = static_cast<size_t>(r.H) * r.nu, per_x = static_cast<size_t>(r.H + 1) * r.nx;
   auto score = [&](int b, size_t i) {
     if (selection.kind == Selection<float>::Kind::MinCost) return double(r.cost[i]);
@@ -163,10 +173,12 @@ void check_guarantee(const Method& m, const SolveResult<float>& r, const float* 
   };
   for (int b = 0; b < r.B; ++b) {
     const size_t sel = static_cast<size_t>(b) * r.K + r.selected[b], ws = static_cast<size_t>(b) * r.K;
-    const bool ok = o.mode == Mode::Multiple ? score(b, sel) <= score(b, ws)
+    const bool ok = g.mode == Mode::Multiple ? score(b, sel) <= score(b, ws)
                     : selection.kind != Selection<float>::Kind::MinCost || r.initial_cost[sel] <= r.initial_cost[ws];
-    MISO_CHECK(ok, m.name, ": the warm-start guarantee failed at ", where, " instance ", b, " (selected ", r.cost[sel],
-               " vs warm start ", r.cost[ws], "): this is a bug");
+    MISO_CHECK(ok, m.name, ": the warm-start guarantee failed at ",
+               episode < 0 ? std::string("one-off")
+                           : "sequential step " + std::to_string(step) + " of episode " + std::to_string(episode),
+               " instance ", b, " (selected ", r.cost[sel], " vs warm start ", r.cost[ws], "): this is a bug");
   }
 }
 
@@ -216,13 +228,15 @@ Instances logged_instances(const EvalOptions& o, const TaskShape& sh) {
 std::vector<EvalRow> eval_one_off(const EvalOptions& o, std::vector<Method>& methods, const TaskShape& sh) {
   const Instances in = logged_instances(o, sh);
   const ProblemBatch<float> pb = batch_of(o.task, in);
-  const auto ws_result = solve<float>(pb, in.ws_u.data(), 1, o.online, o.mode, selection_of(o));
+  const Selection<float> selection = selection_of(o);
+  const GuaranteeCheck guarantee(o);
+  const auto ws_result = solve<float>(pb, in.ws_u.data(), 1, o.online, o.mode, selection);
   std::vector<EvalRow> rows;
   for (const Method& m : methods) {
     int K = 0;
     const std::vector<float> c = candidates_for(m, in, sh.horizon, sh.nu, K);
-    const auto r = solve<float>(pb, c.data(), K, m.oracle ? o.oracle : o.online, o.mode, selection_of(o));
-    check_guarantee(m, r, pb.reference.data(), o, "one-off");
+    const auto r = solve<float>(pb, c.data(), K, m.oracle ? o.oracle : o.online, o.mode, selection);
+    check_guarantee(m, r, pb.reference.data(), guarantee);
     std::vector<double> values(in.B);
     std::vector<int> counts(K, 0);
     long long not_worse = 0;
@@ -239,6 +253,8 @@ std::vector<EvalRow> eval_one_off(const EvalOptions& o, std::vector<Method>& met
 
 std::vector<EvalRow> eval_sequential(const EvalOptions& o, std::vector<Method>& methods, const TaskShape& sh) {
   std::vector<EvalRow> rows;
+  const Selection<float> selection = selection_of(o);
+  const GuaranteeCheck guarantee(o);
   for (const Method& m : methods) {
     SequentialOptions so;
     so.task = o.task;
@@ -266,20 +282,19 @@ std::vector<EvalRow> eval_sequential(const EvalOptions& o, std::vector<Method>& 
     std::vector<int> counts;
     long long n_sel = 0, not_worse = 0;
     so.on_step = [&](const StepInput& s, const SolveResult<float>& r) {
-      const std::vector<float> ref(s.reference, s.reference + (sh.horizon + 1) * sh.nx);
-      check_guarantee(m, r, ref.data(), o, "sequential step " + std::to_string(s.step) + " of episode " + std::to_string(s.episode));
+      ProblemBatch<float> pb;  // this step's problem in float: the guarantee's reference, the warm start's solve
+      pb.task = o.task;
+      pb.B = 1;
+      pb.x0.assign(s.x0, s.x0 + sh.nx);
+      pb.reference.assign(s.reference, s.reference + (sh.horizon + 1) * sh.nx);
+      pb.ids = {step_stream_id(o.first_seed + s.episode, s.step)};
+      check_guarantee(m, r, pb.reference.data(), guarantee, s.episode, s.step);
       // The warm start solved alone at the same state: what the warm-start method would return here
       // (for the warm-start method itself, that is this very solve).
       double alone_cost = r.selected_cost(0);
       if (m.name != "warm-start") {
-        ProblemBatch<float> pb;
-        pb.task = o.task;
-        pb.B = 1;
-        pb.x0.assign(s.x0, s.x0 + sh.nx);
-        pb.reference.assign(s.reference, s.reference + (sh.horizon + 1) * sh.nx);
-        pb.ids = {step_stream_id(o.first_seed + s.episode, s.step)};
         const std::vector<float> ws(s.ws_controls, s.ws_controls + sh.horizon * sh.nu);
-        alone_cost = solve<float>(pb, ws.data(), 1, o.online, o.mode, selection_of(o)).selected_cost(0);
+        alone_cost = solve<float>(pb, ws.data(), 1, o.online, o.mode, selection).selected_cost(0);
       }
       std::lock_guard<std::mutex> lock(mu);
       if (counts.empty()) counts.assign(r.K, 0);

@@ -1,6 +1,6 @@
 // Host side of the CUDA solve (cuda/solvers/solve.h): options -> POD, task dispatch, the reused
 // workspace (one device allocation carved into named arrays, grown only when (B, K, samples) grow),
-// upload / launch / download, and the registration behind Backend::Cuda (miso/backend.hpp).
+// upload / launch / download, and the registration behind Backend::Cuda (the task registry's CUDA slots).
 // Results must agree with host/core/solve_task.hpp to float tolerance (tests/cuda/solvers_test.cpp).
 #include "cuda/solvers/solve.h"
 
@@ -12,7 +12,6 @@
 
 #include "cuda/common/buffer.h"
 #include "cuda/common/check.h"
-#include "miso/backend.hpp"
 #include "miso/error.hpp"
 #include "miso/tasks.hpp"
 
@@ -213,17 +212,10 @@ SolveResult<S> solve(const ProblemBatch<S>& pb, const S* candidates, int K, cons
   return ::miso::cuda::solve<S>(pb, candidates, K, options, mode, selection, default_impl(options, static_cast<long long>(pb.B) * K));
 }
 
-namespace {
-template <class S>
-SolveResult<S> registered_solve(const ProblemBatch<S>& pb, const S* candidates, int K, const SolverOptions& o, Mode mode,
-                                const Selection<S>& sel) {
-  return ::miso::cuda::solve<S>(pb, candidates, K, o, mode, sel, default_impl(o, static_cast<long long>(pb.B) * K));
-}
-}  // namespace
-
 void register_task_kernels(const std::string& name, LaunchSolveFn<float> f, LaunchSolveFn<double> d) {
   MISO_CHECK(f != nullptr && d != nullptr, "register_task_kernels: null kernels for task '", name, "'");
-  set_cuda_solve(name, &registered_solve<float>, &registered_solve<double>);  // throws unless registered on the host
+  // the default-impl overload of solve() has TaskSolveFn's signature; throws unless registered on the host
+  set_cuda_solve(name, &::miso::cuda::solve<float>, &::miso::cuda::solve<double>);
   KernelTable& t = kernel_table();
   std::lock_guard<std::mutex> lock(t.mu);
   for (auto& k : t.tasks)
@@ -241,7 +233,6 @@ void register_builtin() {
 }
 
 void register_backend() {
-  register_cuda_solve(&registered_solve<float>, &registered_solve<double>);
   register_builtin<ToyTask>();
   register_builtin<CartpoleTask>();
   register_builtin<ReacherTask>();

@@ -71,8 +71,8 @@ template <class S>
 SolveResult<S> solve(const ProblemBatch<S>& problems, const S* candidates, int K, const SolverOptions& options, Mode mode,
                      const Selection<S>& selection = {});
 
-//! Makes miso::solve(..., Backend::Cuda) run on the GPU for the built-in tasks (fills the hook of
-//! miso/backend.hpp and the registry's per-task CUDA slots). User tasks: cuda/register_task.cuh.
+//! Makes miso::solve(..., Backend::Cuda) run on the GPU for the built-in tasks (fills the registry's
+//! per-task CUDA slots, miso/task_registry.hpp). User tasks: cuda/register_task.cuh.
 void register_backend();
 
 //! One task's kernels, as launch_solve runs them.

@@ -4,7 +4,6 @@
 
 #include <cmath>
 
-#include "miso/backend.hpp"
 #include "miso/error.hpp"
 #include "miso/task_registry.hpp"
 
@@ -17,8 +16,7 @@ Backend parse_backend(const std::string& name) {
 }
 
 template <class S>
-void validate(const ProblemBatch<S>& pb) {
-  const TaskShape sh = task_shape(pb.task);
+static void validate_batch(const ProblemBatch<S>& pb, const TaskShape& sh) {
   MISO_CHECK(pb.B >= 1, "problem batch: B must be >= 1 (got ", pb.B, ")");
   MISO_CHECK(pb.x0.size() == static_cast<size_t>(pb.B) * sh.nx, "problem batch: x0 has ", pb.x0.size(),
              " values, expected B*NX = ", pb.B, "*", sh.nx);
@@ -35,8 +33,12 @@ void validate(const ProblemBatch<S>& pb) {
 }
 
 template <class S>
-static void validate_candidates(const ProblemBatch<S>& pb, const S* candidates, int K) {
-  const TaskShape sh = task_shape(pb.task);
+void validate(const ProblemBatch<S>& pb) {
+  validate_batch(pb, task_shape(pb.task));
+}
+
+template <class S>
+static void validate_candidates(const ProblemBatch<S>& pb, const TaskShape& sh, const S* candidates, int K) {
   MISO_CHECK(K >= 1, "K must be >= 1 (got ", K, ")");
   MISO_CHECK(candidates != nullptr, "candidates pointer is null");
   const size_t per = static_cast<size_t>(sh.horizon) * sh.nu, n = static_cast<size_t>(pb.B) * K * per;
@@ -48,28 +50,27 @@ static void validate_candidates(const ProblemBatch<S>& pb, const S* candidates, 
 template <class S>
 SolveResult<S> solve(const ProblemBatch<S>& pb, const S* candidates, int K, const SolverOptions& options, Mode mode,
                      const Selection<S>& selection, Backend backend) {
-  validate(pb);
-  validate_candidates(pb, candidates, K);
-  validate(options, task_shape(pb.task).nx, task_shape(pb.task).nu);
+  const TaskEntry& task = find_task(pb.task);
+  validate_batch(pb, task.shape);
+  validate_candidates(pb, task.shape, candidates, K);
+  validate(options, task.shape.nx, task.shape.nu);
   MISO_CHECK(selection.kind != Selection<S>::Kind::Custom || static_cast<bool>(selection.score),
              "custom selection needs a score function");
   MISO_CHECK(std::isfinite(selection.beta) && selection.beta >= 0, "selection beta must be finite and >= 0");
-  const TaskEntry& task = find_task(pb.task);
-  if (backend == Backend::Cuda) {  // filled from above by miso::cuda::register_backend() (miso/backend.hpp)
+  if (backend == Backend::Cuda) {  // the task's slot, filled from above by cuda/ (TaskEntry::cuda_solve_f)
     if (const TaskSolveFn<S> f = task.template cuda_solve<S>()) return f(pb, candidates, K, options, mode, selection);
-    MISO_CHECK(registered_cuda_solve<S>() != nullptr, "the CUDA backend is not registered: build miso with CUDA and call "
-               "miso::cuda::register_backend() first (or use backend cpu)");
-    throw Error("task '" + pb.task + "' has no CUDA solve: instantiate it for the GPU with miso::cuda::register_task<Task>() "
-                "(cuda/include/miso/cuda/register_task.cuh), or use backend cpu");
+    throw Error("task '" + pb.task + "' has no CUDA solve: build miso with CUDA and call miso::cuda::register_backend() "
+                "(built-in tasks) or miso::cuda::register_task<Task>() (cuda/register_task.cuh, your own), or use backend cpu");
   }
   return task.template solve<S>()(pb, candidates, K, options, mode, selection);
 }
 
 template <class S>
 void evaluate_candidates(const ProblemBatch<S>& pb, const S* candidates, int K, S* states, S* costs) {
-  validate(pb);
-  validate_candidates(pb, candidates, K);
-  find_task(pb.task).template rollout<S>()(pb, candidates, K, states, costs);
+  const TaskEntry& task = find_task(pb.task);
+  validate_batch(pb, task.shape);
+  validate_candidates(pb, task.shape, candidates, K);
+  task.template rollout<S>()(pb, candidates, K, states, costs);
 }
 
 #define MISO_INSTANTIATE_SOLVE(S)                                                                              \

@@ -51,7 +51,6 @@
 #include "cuda/common/buffer.h"
 #include "cuda/device_info.h"
 #include "cuda/solvers/solve.h"
-#include "miso/backend.hpp"
 #include "miso/sampling.hpp"
 #include "miso/solve.hpp"
 #include "miso/tasks.hpp"

@@ -124,7 +124,7 @@ std::string registered_task_list();                //!< "toy, cartpole, reacher,
 //! Sizes of a registered task (throws for unknown names).
 inline TaskShape task_shape(const std::string& name) { return find_task(name).shape; }
 
-//! The CUDA backend's hook (miso/backend.hpp): installs the GPU solve of an already registered task.
+//! The CUDA backend's hook (host/ never includes cuda/): installs the GPU solve of an already registered task.
 void set_cuda_solve(const std::string& name, TaskSolveFn<float> f, TaskSolveFn<double> d);
 
 template <> inline TaskSolveFn<float> TaskEntry::solve<float>() const { return solve_f; }

@@ -10,6 +10,7 @@
 #include "host/nn/adamw.hpp"
 #include "host/nn/model_file.hpp"
 #include "host/nn/scaler.hpp"
+#include "host/nn/train_engine.hpp"
 #include "host/nn/transformer.hpp"
 #include "miso/error.hpp"
 #include "miso/task_registry.hpp"
@@ -59,7 +60,7 @@ void to_physical(const Scaler& s, const std::vector<float>& y, int nu, std::vect
   for (size_t i = 0; i < y.size(); ++i) u[i] = static_cast<float>(destandardize(s, y[i], static_cast<int>(i % nu)));
 }
 
-LossTerms validate(const io::Dataset& d, const std::vector<float>& feats, const Model& m, const std::vector<int64_t>& val_idx,
+LossTerms validate_on_cpu(const io::Dataset& d, const std::vector<float>& feats, const Model& m, const std::vector<int64_t>& val_idx,
                    const TrainOptions& o) {
   LossTerms sum;
   Batch b;
@@ -98,7 +99,74 @@ io::SafeTensors prefixed(const io::SafeTensors& st, const std::string& prefix) {
   return out;
 }
 
+// The trainer's arithmetic on the CPU: host/nn/layers.cpp's Eigen products, the task's CPU loss.
+class CpuTrainEngine final : public TrainEngine {
+ public:
+  explicit CpuTrainEngine(const TrainEngineInputs& in) : in_(in), specs_(param_layout(in.options.config)) {
+    grads_.resize(static_cast<size_t>(param_count(in.options.config)));
+  }
+
+  LossTerms train_step(int m, const std::vector<int64_t>& order, size_t begin, size_t end, size_t lo, size_t hi,
+                       const DropoutRng& drop) override {
+    const TrainOptions& o = in_.options;
+    const DataParallel& dp = o.data_parallel;
+    const TransformerConfig& c = o.config;
+    const io::Dataset& data = in_.data;
+    const int K = c.K, nu = data.nu, T = data.H, n = static_cast<int>(hi - lo);
+    float* params = in_.model.members[m].data();
+    LossTerms r;
+    if (n > 0) {
+      gather(data, in_.feats, c.src_dim, order, lo, hi, b_);
+      b_.y.resize(static_cast<size_t>(n) * T * K * nu);
+      transformer_forward(c, params, b_.src.data(), n, b_.y.data(), ctx_, &drop);
+      to_physical(in_.model.scalers.input_trajectory, b_.y, nu, b_.u);
+      b_.du.resize(b_.u.size());
+      r = miso_loss<float>(o.task, o.loss, o.weights, b_.u.data(), b_.us.data(), b_.xs.data(), n, K, b_.du.data());
+      const Scaler& su = in_.model.scalers.input_trajectory;
+      if (!su.scale.empty())
+        for (size_t i = 0; i < b_.du.size(); ++i) b_.du[i] *= static_cast<float>(su.scale[i % nu]);
+      // This rank's loss is a mean over its slice, so its gradient is weighted by the slice's share
+      // before the ranks' gradients are summed.
+      if (dp.size > 1) {
+        const float share = static_cast<float>(static_cast<double>(n) / static_cast<double>(end - begin));
+        for (float& g : b_.du) g *= share;
+      }
+      transformer_backward(c, params, ctx_, b_.du.data(), grads_.data(), GradientMode::Overwrite);
+    } else {
+      std::fill(grads_.begin(), grads_.end(), 0.f);
+    }
+    const int64_t P = static_cast<int64_t>(grads_.size());
+    if (dp.sum_gradients) dp.sum_gradients(grads_.data(), P);  // the batch's gradient is complete after this
+    clip_grad_norm(grads_.data(), P, o.clip);
+    const AdamWOptions aopt{o.lr, 0.9, 0.999, 1e-8, o.weight_decay};
+    adamw_step(aopt, in_.adam[m], params, grads_.data(), specs_);
+    return r;
+  }
+
+  LossTerms validate(const std::vector<int64_t>& idx) override {
+    return validate_on_cpu(in_.data, in_.feats, in_.model, idx, in_.options);
+  }
+  void sync_to_host() override {}
+  const char* name() const override { return "cpu"; }
+
+ private:
+  TrainEngineInputs in_;
+  std::vector<ParamSpec> specs_;
+  TransformerContext<float> ctx_;
+  Batch b_;
+  std::vector<float> grads_;
+};
+
+TrainEngineFactory& cuda_engine_factory() {
+  static TrainEngineFactory f;
+  return f;
+}
+
 }  // namespace
+
+std::unique_ptr<TrainEngine> make_cpu_train_engine(const TrainEngineInputs& in) { return std::make_unique<CpuTrainEngine>(in); }
+void set_cuda_train_engine(TrainEngineFactory factory) { cuda_engine_factory() = std::move(factory); }
+bool has_cuda_train_engine() { return static_cast<bool>(cuda_engine_factory()); }
 
 TrainResult train_model(const io::Dataset& data, const TrainOptions& o) {
   io::validate_dataset(data);
@@ -202,12 +270,15 @@ TrainResult train_model(const io::Dataset& data, const TrainOptions& o) {
   };
 
   TrainResult result;
-  const AdamWOptions aopt{o.lr, 0.9, 0.999, 1e-8, o.weight_decay};
-  TransformerContext<float> ctx;
-  Batch b;
-  std::vector<float> grads(static_cast<size_t>(P));
-  const TransformerConfig& c = o.config;
-  const int K = c.K, nu = data.nu, T = data.H;
+  const TrainEngineInputs engine_inputs{data, feats, model, adam, o};
+  std::unique_ptr<TrainEngine> engine;
+  if (o.backend == Backend::Cuda) {
+    MISO_CHECK(has_cuda_train_engine(), "train: backend cuda requested, but this build has no CUDA training engine "
+               "(build with -DMISO_CUDA=ON and call miso::cuda::register_backend())");
+    engine = cuda_engine_factory()(engine_inputs);
+  } else {
+    engine = make_cpu_train_engine(engine_inputs);
+  }
   int64_t samples_this_call = 0;
   double seconds_this_call = 0;
   const int last_epoch = o.stop_after_epochs >= 0 ? std::min(o.epochs, start_epoch + o.stop_after_epochs) : o.epochs;
@@ -219,41 +290,17 @@ TrainResult train_model(const io::Dataset& data, const TrainOptions& o) {
     for (int m = 0; m < M; ++m) {
       std::vector<int64_t> order = train_idx;
       shuffle(order, o.seed, static_cast<uint64_t>(m), static_cast<uint64_t>(e));
-      float* params = model.members[m].data();
       for (size_t begin = 0; begin < order.size(); begin += static_cast<size_t>(o.batch)) {
         const size_t end = std::min(order.size(), begin + static_cast<size_t>(o.batch));
-        // This rank's slice [lo, hi) of the batch; its loss is a mean over the slice, so the gradient
-        // is weighted by the slice's share before the ranks' gradients are summed.
+        // This rank's slice [lo, hi) of the batch.
         const size_t lo = begin + static_cast<size_t>(end - begin) * dp.rank / dp.size;
         const size_t hi = begin + static_cast<size_t>(end - begin) * (dp.rank + 1) / dp.size;
-        const int n = static_cast<int>(hi - lo);
-        LossTerms r;
-        if (n > 0) {
-          gather(data, feats, c.src_dim, order, lo, hi, b);
-          b.y.resize(static_cast<size_t>(n) * T * K * nu);
-          const DropoutRng drop{o.seed * 1000003ull + static_cast<uint64_t>(m), static_cast<uint32_t>(adam[m].step),
-                                static_cast<int64_t>(lo - begin)};
-          transformer_forward(c, params, b.src.data(), n, b.y.data(), ctx, &drop);
-          to_physical(model.scalers.input_trajectory, b.y, nu, b.u);
-          b.du.resize(b.u.size());
-          r = miso_loss<float>(o.task, o.loss, o.weights, b.u.data(), b.us.data(), b.xs.data(), n, K, b.du.data());
-          MISO_CHECK(std::isfinite(r.total), "train: the loss became non-finite at epoch ", e + 1);
-          const Scaler& su = model.scalers.input_trajectory;
-          if (!su.scale.empty())
-            for (size_t i = 0; i < b.du.size(); ++i) b.du[i] *= static_cast<float>(su.scale[i % nu]);
-          if (dp.size > 1) {
-            const float share = static_cast<float>(static_cast<double>(n) / static_cast<double>(end - begin));
-            for (float& g : b.du) g *= share;
-          }
-          transformer_backward(c, params, ctx, b.du.data(), grads.data(), GradientMode::Overwrite);
-        } else {
-          std::fill(grads.begin(), grads.end(), 0.f);
-        }
-        if (dp.sum_gradients) dp.sum_gradients(grads.data(), P);  // the batch's gradient is complete after this
-        clip_grad_norm(grads.data(), P, o.clip);
-        adamw_step(aopt, adam[m], params, grads.data(), specs);
-        loss_sum += r.total * n;
-        loss_n += n;
+        const DropoutRng drop{o.seed * 1000003ull + static_cast<uint64_t>(m), static_cast<uint32_t>(adam[m].step),
+                              static_cast<int64_t>(lo - begin)};
+        const LossTerms r = engine->train_step(m, order, begin, end, lo, hi, drop);
+        MISO_CHECK(std::isfinite(r.total), "train: the loss became non-finite at epoch ", e + 1);
+        loss_sum += r.total * static_cast<double>(hi - lo);
+        loss_n += static_cast<int64_t>(hi - lo);
       }
     }
     if (dp.sum_values) {
@@ -272,9 +319,10 @@ TrainResult train_model(const io::Dataset& data, const TrainOptions& o) {
     rep.train_loss = loss_sum / static_cast<double>(loss_n);
     rep.samples_per_s = static_cast<double>(loss_n) / std::max(dt, 1e-9);
     const bool validate_now = e == 0 || (e + 1) % o.val_every == 0 || e + 1 == o.epochs;
+    if (validate_now) engine->sync_to_host();  // the model is copied, validated and checkpointed below
     if (validate_now && n_val > 0) {
       rep.validated = true;
-      rep.val = validate(data, feats, model, val_idx, o);
+      rep.val = engine->validate(val_idx);
       const double score = o.weights.state != 0 ? rep.val.state : rep.val.total;
       if (score < best_score) {
         best_score = score;
@@ -301,6 +349,7 @@ TrainResult train_model(const io::Dataset& data, const TrainOptions& o) {
     result.history.push_back(rep);
     result.epochs_done = e + 1;
   }
+  engine->sync_to_host();
   if (result.epochs_done == 0) result.epochs_done = start_epoch;
   model.training_json = training_json(result.epochs_done);
   result.last = model;

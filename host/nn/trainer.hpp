@@ -14,6 +14,7 @@
 #include "host/io/dataset.hpp"
 #include "host/nn/losses.hpp"
 #include "miso/nn/model.hpp"
+#include "miso/solve.hpp"  // Backend
 
 namespace miso::nn {
 
@@ -56,6 +57,7 @@ struct TrainOptions {
   int stop_after_epochs = -1;           //!< stop after this many epochs in this call, as if interrupted
   std::function<void(const EpochReport&)> progress;
   DataParallel data_parallel;
+  Backend backend = Backend::Cpu;        //!< Cuda: the engine cuda/nn/train_device.cu installs (set_cuda_train_engine)
 };
 
 struct TrainResult {

@@ -12,6 +12,8 @@
 
 #include "cuda/common/buffer.h"
 #include "cuda/common/check.h"
+#include "cuda/nn/loss.h"
+#include "cuda/nn/train_device.h"
 #include "miso/error.hpp"
 #include "miso/tasks.hpp"
 
@@ -237,6 +239,8 @@ void register_backend() {
   register_builtin<CartpoleTask>();
   register_builtin<ReacherTask>();
   register_builtin<DrivingTask>();
+  train::register_builtin_loss_kernels();
+  train::register_train_engine();
 }
 
 #define MISO_CUDA_INSTANTIATE_SOLVE(S)                                                                              \

@@ -72,7 +72,8 @@ SolveResult<S> solve(const ProblemBatch<S>& problems, const S* candidates, int K
                      const Selection<S>& selection = {});
 
 //! Makes miso::solve(..., Backend::Cuda) run on the GPU for the built-in tasks (fills the registry's
-//! per-task CUDA slots, miso/task_registry.hpp). User tasks: cuda/register_task.cuh.
+//! per-task CUDA slots, miso/task_registry.hpp), registers their GPU training losses and installs the
+//! GPU training engine (`miso train --backend cuda`). User tasks: cuda/register_task.cuh.
 void register_backend();
 
 //! One task's kernels, as launch_solve runs them.

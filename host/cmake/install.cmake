@@ -13,7 +13,7 @@ set(MISO_EXPORTED_TARGETS miso_kernels miso_host miso_dist miso_tool)
 if(TARGET miso_cuda)
   install(DIRECTORY cuda DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h" PATTERN "*.cuh"
           PATTERN "*.hpp")
-  list(APPEND MISO_EXPORTED_TARGETS miso_cuda)
+  list(APPEND MISO_EXPORTED_TARGETS miso_cuda_train miso_cuda)
 endif()
 install(TARGETS ${MISO_EXPORTED_TARGETS} EXPORT misoTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}

@@ -18,7 +18,7 @@
 namespace {
 
 struct TrainFlags {
-  std::string task, data, loss = "none", out, resume, checkpoint, allreduce = "mpi";
+  std::string task, data, loss = "none", out, resume, checkpoint, allreduce = "mpi", backend = "cpu";
   int K = 32, epochs = 125, batch = 1024, ensemble = 0, val_every = 5, stop_after = -1;
   int layers = -1, heads = -1, width = -1;
   double state_weight = NAN, ctrl_weight = NAN, pd_weight = NAN, lr = NAN, dropout = NAN, weight_decay = 1e-4, clip = 2.0;
@@ -77,6 +77,10 @@ MISO_COMMAND(
       sub.add_option("--resume", f->resume, "continue from this checkpoint");
       sub.add_option("--stop-after-epochs", f->stop_after, "stop after this many epochs of this call, as if interrupted (for tests)");
       sub.add_flag("--quiet", f->quiet, "no progress lines");
+      sub.add_option("--backend", f->backend,
+                     "cpu | cuda: where the forward, loss, backward and AdamW run (cuda: one GPU, same files and losses; "
+                     "the same seed gives the same result on the same backend)")
+          ->capture_default_str();
       sub.add_option("--allreduce", f->allreduce, "gradient sum under mpirun: mpi (host memory) | nccl (one GPU per rank)")
           ->capture_default_str();
       return [f]() {
@@ -87,6 +91,7 @@ MISO_COMMAND(
           MISO_CHECK(data.task == f->task, "--task ", f->task, " does not match the dataset's task '", data.task, "'");
           TrainOptions o;
           o.task = f->task;
+          o.backend = miso::parse_backend(f->backend);
           o.loss = parse_loss_kind(f->loss);
           if (f->ensemble > 0) {
             MISO_CHECK(o.loss == LossKind::None, "--ensemble trains single-output models with --loss none");
@@ -132,10 +137,11 @@ MISO_COMMAND(
           if (comm.size() > 1 && comm.root())
             std::printf("data parallel over %d ranks (%s gradient sum)\n", comm.size(), grad_sum->name().c_str());
           if (comm.root())
-            std::printf("training %s on %lld %s instances: K %d, loss %s (ctrl %g, state %g, pd %g), %d epochs, batch %d, lr %g\n",
+            std::printf("training %s on %lld %s instances: K %d, loss %s (ctrl %g, state %g, pd %g), %d epochs, batch %d, lr %g, on the %s\n",
                         o.kind == ModelKind::Ensemble ? ("an ensemble of " + std::to_string(o.members)).c_str() : "a Transformer",
                         static_cast<long long>(data.n), f->task.c_str(), o.kind == ModelKind::Ensemble ? o.members : o.config.K,
-                        loss_kind_name(o.loss), o.weights.ctrl, o.weights.state, o.weights.pd, o.epochs, o.batch, o.lr);
+                        loss_kind_name(o.loss), o.weights.ctrl, o.weights.state, o.weights.pd, o.epochs, o.batch, o.lr,
+                        o.backend == miso::Backend::Cuda ? "GPU" : "CPU");
           const TrainResult r = train_model(data, o);
           if (!comm.root()) return 0;
           save_model(f->out, r.best);

@@ -8,3 +8,10 @@ target_link_libraries(cuda_batch_ops_test PRIVATE miso_cuda)
 # Host only (no GPU needed): the device box-DDP code compiled for the host vs the CPU reference.
 miso_add_test(cuda_boxddp_port_test ${CMAKE_CURRENT_LIST_DIR}/boxddp_port_test.cpp)
 target_link_libraries(cuda_boxddp_port_test PRIVATE miso_cuda)
+# GPU training: layers, losses and the whole training step against the CPU trainer.
+miso_add_test(cuda_train_layers_test ${CMAKE_CURRENT_LIST_DIR}/train_layers_test.cpp)
+target_link_libraries(cuda_train_layers_test PRIVATE miso_cuda_train)
+miso_add_test(cuda_loss_test ${CMAKE_CURRENT_LIST_DIR}/loss_test.cpp)
+target_link_libraries(cuda_loss_test PRIVATE miso_cuda_train)
+miso_add_test(cuda_train_test ${CMAKE_CURRENT_LIST_DIR}/train_test.cpp)
+target_link_libraries(cuda_train_test PRIVATE miso_cuda_train)

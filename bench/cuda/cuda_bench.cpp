@@ -76,11 +76,13 @@ void forward_counters(benchmark::State& st, int B, int K) {
 }
 // Driving configuration. multi: one network with K outputs; ensemble: K single-output networks.
 // Target: multi, B=1, K=32 <= 20 us, flat in K up to 128.
-void gpu_forward(benchmark::State& st, bool ensemble) {
+// Layered: the cuBLAS layer-by-layer path (ForwardImpl::layered_cublas) beside the fused kernel.
+void gpu_forward(benchmark::State& st, bool ensemble, cuda::ForwardImpl impl = cuda::ForwardImpl::fused_block_per_problem) {
   const int B = static_cast<int>(st.range(0)), K = static_cast<int>(st.range(1));
   ForwardFixture f("driving", B, ensemble ? 1 : K, ensemble ? K : 1);
-  bench::time_on_device(st, [&](cudaStream_t s) { cuda::model_forward(f.dm, f.d_src.data(), B, f.d_out.data(), s); });
+  bench::time_on_device(st, [&](cudaStream_t s) { cuda::model_forward(f.dm, f.d_src.data(), B, f.d_out.data(), s, impl); });
   forward_counters(st, B, K);
+  st.SetLabel(cuda::forward_impl_name(impl));
 }
 void cpu_forward(benchmark::State& st, bool ensemble) {
   const int B = static_cast<int>(st.range(0)), K = static_cast<int>(st.range(1));
@@ -94,10 +96,12 @@ void cpu_forward(benchmark::State& st, bool ensemble) {
 }
 void BM_cuda_forward_multi(benchmark::State& st) { gpu_forward(st, false); }
 void BM_cuda_forward_ensemble(benchmark::State& st) { gpu_forward(st, true); }
+void BM_cuda_forward_multi_layered(benchmark::State& st) { gpu_forward(st, false, cuda::ForwardImpl::layered_cublas); }
 void BM_cpu_forward_multi(benchmark::State& st) { cpu_forward(st, false); }
 void BM_cpu_forward_ensemble(benchmark::State& st) { cpu_forward(st, true); }
 #define FWD_K {1, 2, 4, 8, 16, 32, 64, 128}
-BENCHMARK(BM_cuda_forward_multi)->ArgsProduct({{1, 64, 1024}, FWD_K})->ArgNames({"B", "K"})->Unit(benchmark::kMicrosecond)->UseManualTime();
+BENCHMARK(BM_cuda_forward_multi)->ArgsProduct({{1, 64, 256, 1024, 4096}, FWD_K})->ArgNames({"B", "K"})->Unit(benchmark::kMicrosecond)->UseManualTime();
+BENCHMARK(BM_cuda_forward_multi_layered)->ArgsProduct({{1, 64, 256, 1024, 4096}, {1, 32, 128}})->ArgNames({"B", "K"})->Unit(benchmark::kMicrosecond)->UseManualTime();
 BENCHMARK(BM_cuda_forward_ensemble)->ArgsProduct({{1, 64, 1024}, FWD_K})->ArgNames({"B", "K"})->Unit(benchmark::kMicrosecond)->UseManualTime();
 BENCHMARK(BM_cpu_forward_multi)->ArgsProduct({{1, 64}, FWD_K})->ArgNames({"B", "K"})->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(BM_cpu_forward_ensemble)->ArgsProduct({{1}, FWD_K})->ArgNames({"B", "K"})->Unit(benchmark::kMicrosecond)->UseRealTime();
@@ -130,6 +134,8 @@ void gpu_miso_step(benchmark::State& st, const std::string& task, Optimizer opt)
   cudaGraphExec_t exec = nullptr;
   if (graph) {
     cuda::Stream cap;
+    m.enqueue(cap.get());  // the layered forward sizes its workspace at its first call: not inside the capture
+    cap.sync();
     cudaGraph_t g;
     MISO_CUDA_CHECK(cudaStreamBeginCapture(cap.get(), cudaStreamCaptureModeThreadLocal));
     m.enqueue(cap.get());

@@ -3,6 +3,7 @@
 // fc, exact GELU, proj + residual), decoder (+ tanh for the toy). Must agree with
 // host/nn/transformer.cpp's transformer_forward (eval mode) to 1e-4 relative in float32.
 #include "cuda/nn/fused_forward.h"
+#include "cuda/nn/transformer_train.h"
 
 #include <cuda_runtime.h>
 
@@ -288,13 +289,59 @@ DeviceModel upload_model(const nn::Model& model) {
   }
   d.params.resize(host.size());
   d.params.upload(host.data(), host.size());
+  d.layered = std::make_shared<DeviceModel::Layered>();
+  d.layered->params.resize(host.size());
+  for (int m = 0; m < d.members; ++m)
+    MISO_CUDA_CHECK(cudaMemcpy(d.layered->params.data() + static_cast<size_t>(m) * d.params_per_member, model.members[m].data(),
+                               sizeof(float) * d.params_per_member, cudaMemcpyHostToDevice));
+  d.layered->net = std::make_shared<train::DeviceTransformer<float>>(c, nullptr);
   MISO_CUDA_CHECK(cudaDeviceSynchronize());
   return d;
 }
 
+const char* forward_impl_name(ForwardImpl impl) {
+  switch (impl) {
+    case ForwardImpl::fused_block_per_problem: return "fused_block_per_problem";
+    case ForwardImpl::layered_cublas: return "layered_cublas";
+    case ForwardImpl::automatic: return "automatic";
+  }
+  return "?";
+}
+
+ForwardImpl default_forward_impl(const DeviceModel&, int B) {
+  return B >= kLayeredFromBatch ? ForwardImpl::layered_cublas : ForwardImpl::fused_block_per_problem;
+}
+
+namespace {
+void layered_forward(const DeviceModel& m, const float* src, int B, float* out, cudaStream_t stream) {
+  DeviceModel::Layered& L = *m.layered;
+  L.net->set_stream(stream);
+  const int T = m.config.src_len, row = m.config.K * m.config.out_dim;
+  for (int k = 0; k < m.members; ++k) {
+    const float* params = L.params.data() + static_cast<size_t>(k) * m.params_per_member;
+    if (m.members == 1) {
+      L.net->forward(params, src, B, out, nullptr);
+      break;
+    }
+    // An ensemble's member k fills candidate slots [k K, (k+1) K) of every (b, t) row.
+    L.member_out.reserve(static_cast<size_t>(B) * T * row);
+    L.net->forward(params, src, B, L.member_out.data(), nullptr);
+    MISO_CUDA_CHECK(cudaMemcpy2DAsync(out + static_cast<size_t>(k) * row, sizeof(float) * m.members * row, L.member_out.data(),
+                                      sizeof(float) * row, sizeof(float) * row, static_cast<size_t>(B) * T,
+                                      cudaMemcpyDeviceToDevice, stream));
+  }
+}
+}  // namespace
+
 void model_forward(const DeviceModel& m, const float* src, int B, float* out, cudaStream_t stream, ForwardImpl impl) {
-  MISO_CHECK(impl == ForwardImpl::fused_block_per_problem, "CUDA forward: unknown implementation");
   MISO_CHECK(B >= 1 && src && out, "CUDA forward: need B >= 1 and device pointers");
+  if (impl == ForwardImpl::automatic) impl = default_forward_impl(m, B);
+  if (impl == ForwardImpl::layered_cublas) {
+    MISO_CHECK(m.layered != nullptr, "CUDA forward: this DeviceModel was not made by upload_model");
+    layered_forward(m, src, B, out, stream);
+    return;
+  }
+  MISO_CHECK(impl == ForwardImpl::fused_block_per_problem, "CUDA forward: unknown implementation");
   const dim3 grid(static_cast<unsigned>(B), static_cast<unsigned>(m.members));
   fused_forward_kernel<<<grid, kThreads, m.smem_bytes, stream>>>(m.offsets, m.params.data(), src, out, m.members);
   MISO_CUDA_CHECK_LAUNCH("fused_forward_kernel");

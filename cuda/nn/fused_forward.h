@@ -1,20 +1,30 @@
 // The Transformer forward on the GPU, eval mode (reference: nn::model_forward / transformer_forward
 // in host/nn/, which tests/cuda/fused_forward_test.cpp holds this to, relative error <= 1e-4 in
 // float32). DeviceModel holds the weights on the device (linear weights transposed for coalesced
-// reads); model_forward runs the whole network for one (problem, member) in one block.
+// reads); model_forward runs the whole network for one (problem, member) in one block, or, for large
+// batches, layer by layer over the batch with cuBLAS (the training forward in eval mode).
 // g++-readable: no __global__ here.
 #pragma once
 
 #include <cuda_runtime_api.h>
 
+#include <memory>
+
 #include "cuda/common/buffer.h"
 #include "miso/nn/model.hpp"
 
 namespace miso::cuda {
+namespace train {
+template <class S>
+class DeviceTransformer;
+}
 
 //! Kernel versions of the forward. fused_block_per_problem: grid (B, members), every layer of one
 //! problem in one block, activations in shared memory, weights read from global memory (L2-resident).
-enum class ForwardImpl { fused_block_per_problem };
+//! layered_cublas: layer by layer over the whole batch (cuda/nn/transformer_train.h: cuBLAS GEMMs
+//! plus kernels), for large B. automatic: the faster of the two for B (default_forward_impl).
+enum class ForwardImpl { fused_block_per_problem, layered_cublas, automatic };
+const char* forward_impl_name(ForwardImpl impl);
 
 inline constexpr int kForwardMaxLayers = 16;
 
@@ -34,6 +44,14 @@ struct DeviceModel {
   ForwardOffsets offsets{};
   size_t smem_bytes = 0;
   DeviceBuffer<float> params;  //!< (members, params_per_member), param_layout offsets, linear weights as (IC, OC)
+  //! The layered path's state: the weights in param_layout's own (torch) layout, the network's
+  //! activation arena (sized at the first call for the largest B seen) and an ensemble's staging.
+  struct Layered {
+    DeviceBuffer<float> params;  //!< (members, params_per_member), torch layout
+    std::shared_ptr<train::DeviceTransformer<float>> net;
+    DeviceBuffer<float> member_out;
+  };
+  std::shared_ptr<Layered> layered;
   int candidates() const { return config.K * members; }
 };
 
@@ -43,9 +61,16 @@ DeviceModel upload_model(const nn::Model& model);
 //! Bytes of shared memory one block of the fused forward needs for this configuration.
 size_t fused_forward_smem_bytes(const nn::TransformerConfig& c);
 
+//! The implementation `automatic` picks: the fused kernel up to kLayeredFromBatch problems, the
+//! layered one from there (H100 measurements in bench/results/, driving configuration).
+inline constexpr int kLayeredFromBatch = 256;
+ForwardImpl default_forward_impl(const DeviceModel& m, int B);
+
 //! out (B, T, members*K, out_dim) standardized outputs for src (B, T, src_dim) standardized
-//! features, both device arrays (the layout of nn::model_forward). Asynchronous on stream.
+//! features, both device arrays (the layout of nn::model_forward). Asynchronous on stream. The
+//! layered path allocates its activations at its first call with a larger B than before: make that
+//! call outside a CUDA-graph capture. Calls sharing one DeviceModel must not run concurrently.
 void model_forward(const DeviceModel& m, const float* src, int B, float* out, cudaStream_t stream,
-                   ForwardImpl impl = ForwardImpl::fused_block_per_problem);
+                   ForwardImpl impl = ForwardImpl::automatic);
 
 }  // namespace miso::cuda

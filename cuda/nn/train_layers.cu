@@ -172,6 +172,12 @@ Blas::Blas(cudaStream_t stream) : stream_(stream) {
   }
 }
 
+void Blas::set_stream(cudaStream_t stream) {
+  if (stream == stream_) return;
+  MISO_CUBLAS_CHECK(cublasSetStream(static_cast<cublasHandle_t>(handle_), stream));
+  stream_ = stream;
+}
+
 Blas::~Blas() {
   if (handle_) cublasDestroy(static_cast<cublasHandle_t>(handle_));  // destructor: errors cannot be reported
   for (void* p : ones_)

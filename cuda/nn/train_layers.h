@@ -25,6 +25,8 @@ class Blas {
   ~Blas();
   void* handle() const { return handle_; }  //!< cublasHandle_t
   cudaStream_t stream() const { return stream_; }
+  //! Rebinds the handle to another stream (work already queued stays on the old one).
+  void set_stream(cudaStream_t stream);
   //! A device vector of at least n ones of type S (float or double), grown on demand and filled on
   //! this handle's stream: linear_backward's bias gradient is a GEMV of dout with it. Growing
   //! synchronizes the stream once (so not inside a stream capture); later calls reuse it.

@@ -29,6 +29,11 @@ class DeviceTransformer {
   //! is zero); dsrc (B, T, src_dim) += input gradient unless nullptr. All device arrays.
   void backward(const S* params, const S* dout, S* grads, nn::GradientMode mode, S* dsrc = nullptr);
 
+  //! Later calls run on `stream` (the fused-forward API takes its stream per call).
+  void set_stream(cudaStream_t stream) {
+    blas_.set_stream(stream);
+    stream_ = stream;
+  }
   const nn::TransformerConfig& config() const { return c_; }
   cudaStream_t stream() const { return stream_; }
 

@@ -77,8 +77,19 @@ struct KernelTable {
   std::mutex mu;
   std::vector<TaskKernels> tasks;
 };
+template <class Task>
+TaskKernels builtin_kernels() {
+  return {Task::kName, &launch_solve_task<Task, float>, &launch_solve_task<Task, double>};
+}
+// The built-ins are in the table from the start, so cuda::solve needs no registration call for them
+// (register_backend() also fills the host registry's slots behind miso::solve(..., Backend::Cuda)).
 KernelTable& kernel_table() {
-  static KernelTable* t = new KernelTable;  // never destroyed (see context())
+  static KernelTable* t = [] {  // never destroyed (see context())
+    auto* k = new KernelTable;
+    k->tasks = {builtin_kernels<ToyTask>(), builtin_kernels<CartpoleTask>(), builtin_kernels<ReacherTask>(),
+                builtin_kernels<DrivingTask>()};
+    return k;
+  }();
   return *t;
 }
 template <class S>

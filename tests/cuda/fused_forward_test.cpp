@@ -1,6 +1,6 @@
 // The fused Transformer forward (cuda/nn/fused_forward.cu) against nn::model_forward (host/nn/, the
 // reference) on fresh random weights and inputs per run: every task's configuration, B in
-// {1, 7, 64}, K in {1, 32, 128}, an ensemble, and the toy's tanh head. Bound, float32:
+// {1, 7, 64}, K in {1, 32, 128}, an ensemble, and the toy's tanh head; the layered (cuBLAS) path too. Bound, float32:
 // ||gpu - cpu|| / ||cpu|| <= 1e-4 and, per element, |gpu - cpu| <= 1e-5 + 1e-4 |cpu|. The output is
 // poisoned (NaN) before each launch with a guard tail after it that must stay untouched.
 #include <gtest/gtest.h>
@@ -22,11 +22,13 @@
 namespace miso {
 namespace {
 
-void check_forward(const std::string& task, int K, int B, nn::ModelKind kind, int members) {
+void check_forward(const std::string& task, int K, int B, nn::ModelKind kind, int members,
+                   cuda::ForwardImpl impl = cuda::ForwardImpl::fused_block_per_problem) {
   if (cuda::visible_device_count() == 0) GTEST_SKIP() << "no CUDA device visible";
   std::random_device rd;
   const std::uint64_t seed = (static_cast<std::uint64_t>(rd()) << 32) ^ rd();
-  SCOPED_TRACE(task + " K=" + std::to_string(K) + " B=" + std::to_string(B) + " seed " + std::to_string(seed));
+  SCOPED_TRACE(task + " K=" + std::to_string(K) + " B=" + std::to_string(B) + " seed " + std::to_string(seed) + " " +
+               cuda::forward_impl_name(impl));
   const nn::TransformerConfig cfg = nn::default_config(task, kind == nn::ModelKind::Ensemble ? 1 : K);
   nn::Model model = nn::make_model(task, cfg, kind, members, seed);
   // Fresh weights beyond the init (biases and LayerNorm weights are 0 / 1 there): perturb all.
@@ -45,7 +47,7 @@ void check_forward(const std::string& task, int K, int B, nn::ModelKind kind, in
   cuda::DeviceBuffer<float> d_src(src.size()), d_out(ref.size() + 64);
   d_src.upload(src.data(), src.size());
   d_out.fill_bytes(0xFF);  // NaN everywhere, including the guard tail
-  cuda::model_forward(dm, d_src.data(), B, d_out.data(), nullptr);
+  cuda::model_forward(dm, d_src.data(), B, d_out.data(), nullptr, impl);
   MISO_CUDA_CHECK(cudaDeviceSynchronize());
   const std::vector<float> got = d_out.to_host();
   for (size_t i = ref.size(); i < got.size(); ++i) {
@@ -58,7 +60,7 @@ void check_forward(const std::string& task, int K, int B, nn::ModelKind kind, in
   double num = 0, den = 0;
   for (size_t i = 0; i < ref.size(); ++i) { num += double(out[i] - ref[i]) * (out[i] - ref[i]); den += double(ref[i]) * ref[i]; }
   EXPECT_LE(std::sqrt(num / den), 1e-4);
-  std::cout << "[forward] " << task << " K=" << K << " B=" << B << " members=" << members
+  std::cout << "[forward " << cuda::forward_impl_name(impl) << "] " << task << " K=" << K << " B=" << B << " members=" << members
             << " rel. error " << std::sqrt(num / den) << "\n";
 }
 
@@ -72,6 +74,23 @@ INSTANTIATE_TEST_SUITE_P(AllTasks, FusedForward,
                                             ::testing::Values(1, 32, 128), ::testing::Values(1, 7, 64)));
 
 TEST(FusedForwardEnsemble, MatchesCpuForward) { check_forward("driving", 1, 7, nn::ModelKind::Ensemble, 5); }
+
+// The layered (cuBLAS) path behind large batches, same bounds; B = 300 is above kLayeredFromBatch,
+// so `automatic` takes it too.
+class LayeredForward : public ::testing::TestWithParam<std::tuple<std::string, int, int>> {};
+TEST_P(LayeredForward, MatchesCpuForward) {
+  const auto [task, K, B] = GetParam();
+  check_forward(task, K, B, nn::ModelKind::Transformer, 1, cuda::ForwardImpl::layered_cublas);
+}
+INSTANTIATE_TEST_SUITE_P(AllTasks, LayeredForward,
+                         ::testing::Combine(::testing::Values("toy", "cartpole", "reacher", "driving"), ::testing::Values(1, 32),
+                                            ::testing::Values(1, 7, 300)));
+TEST(LayeredForwardEnsemble, MatchesCpuForward) {
+  check_forward("driving", 1, 7, nn::ModelKind::Ensemble, 5, cuda::ForwardImpl::layered_cublas);
+}
+TEST(AutomaticForward, MatchesCpuForwardAboveTheLayeredThreshold) {
+  check_forward("reacher", 32, cuda::kLayeredFromBatch + 3, nn::ModelKind::Transformer, 1, cuda::ForwardImpl::automatic);
+}
 
 // outputs_to_candidates vs the predictor's loop (host/nn/predictor.cpp) with a random scaler.
 TEST(OutputsToCandidates, MatchesPredictorLoop) {

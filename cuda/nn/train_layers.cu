@@ -12,7 +12,7 @@
 #include <cmath>
 
 #include "cuda/common/check.h"
-#include "kernels/common/philox.hpp"
+#include "kernels/common/dropout.hpp"
 #include "miso/error.hpp"
 
 namespace miso::cuda {
@@ -404,13 +404,11 @@ __global__ void dropout_mask_kernel(S* mask, int64_t n, double p, S keep, Philox
                                     int64_t j0, int64_t nj) {
   for (int64_t t = blockIdx.x * static_cast<int64_t>(blockDim.x) + threadIdx.x; t < nj; t += static_cast<int64_t>(gridDim.x) * blockDim.x) {
     const int64_t j = j0 + t;
-    const PhiloxCounter ctr{{static_cast<uint32_t>(j), static_cast<uint32_t>(static_cast<uint64_t>(j) >> 32), stream, site}};
-    const PhiloxCounter r = philox4x32_10(ctr, key);
+    S v[4];
+    dropout_counter(key, stream, site, j, p, keep, v);
     for (int q = 0; q < 4; ++q) {
       const int64_t i = 4 * j + q - first;
-      if (i < 0 || i >= n) continue;
-      const double u = (static_cast<double>(r.c[q]) + 0.5) * (1.0 / 4294967296.0);
-      mask[i] = u < p ? S(0) : keep;
+      if (i >= 0 && i < n) mask[i] = v[q];
     }
   }
 }

@@ -12,7 +12,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "kernels/common/philox.hpp"
+#include "kernels/common/dropout.hpp"
 
 namespace miso::nn {
 
@@ -219,13 +219,11 @@ void dropout_mask(S* mask, int64_t n, double p, uint64_t seed, uint32_t stream, 
   const PhiloxKey key{{static_cast<uint32_t>(seed), static_cast<uint32_t>(seed >> 32)}};
 #pragma omp parallel for schedule(static) if (n > 262144)
   for (int64_t j = first / 4; j < (first + n + 3) / 4; ++j) {
-    const PhiloxCounter ctr{{static_cast<uint32_t>(j), static_cast<uint32_t>(static_cast<uint64_t>(j) >> 32), stream, site}};
-    const PhiloxCounter r = philox4x32_10(ctr, key);
+    S v[4];
+    dropout_counter(key, stream, site, j, p, keep, v);
     for (int q = 0; q < 4; ++q) {
       const int64_t i = 4 * j + q - first;
-      if (i < 0 || i >= n) continue;
-      const double u = (static_cast<double>(r.c[q]) + 0.5) * (1.0 / 4294967296.0);
-      mask[i] = u < p ? S(0) : keep;
+      if (i >= 0 && i < n) mask[i] = v[q];
     }
   }
 }

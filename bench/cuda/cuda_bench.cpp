@@ -97,10 +97,23 @@ void cpu_forward(benchmark::State& st, bool ensemble) {
 void BM_cuda_forward_multi(benchmark::State& st) { gpu_forward(st, false); }
 void BM_cuda_forward_ensemble(benchmark::State& st) { gpu_forward(st, true); }
 void BM_cuda_forward_multi_layered(benchmark::State& st) { gpu_forward(st, false, cuda::ForwardImpl::layered_cublas); }
+// Args: B, K, index into cuda::fused_block_shapes().
+void BM_cuda_forward_multi_shape(benchmark::State& st) {
+  const int B = static_cast<int>(st.range(0)), K = static_cast<int>(st.range(1));
+  const cuda::FusedBlockShape shape = cuda::fused_block_shapes().at(static_cast<size_t>(st.range(2)));
+  ForwardFixture f("driving", B, K, 1);
+  f.dm.fused_shape = shape;
+  bench::time_on_device(st, [&](cudaStream_t s) {
+    cuda::model_forward(f.dm, f.d_src.data(), B, f.d_out.data(), s, cuda::ForwardImpl::fused_block_per_problem);
+  });
+  forward_counters(st, B, K);
+  st.SetLabel(std::to_string(shape.threads) + " threads x " + std::to_string(shape.rows) + " rows");
+}
 void BM_cpu_forward_multi(benchmark::State& st) { cpu_forward(st, false); }
 void BM_cpu_forward_ensemble(benchmark::State& st) { cpu_forward(st, true); }
 #define FWD_K {1, 2, 4, 8, 16, 32, 64, 128}
 BENCHMARK(BM_cuda_forward_multi)->ArgsProduct({{1, 64, 256, 1024, 4096}, FWD_K})->ArgNames({"B", "K"})->Unit(benchmark::kMicrosecond)->UseManualTime();
+BENCHMARK(BM_cuda_forward_multi_shape)->ArgsProduct({{1, 64, 1024}, {32}, {0, 1, 2, 3}})->ArgNames({"B", "K", "shape"})->Unit(benchmark::kMicrosecond)->UseManualTime();
 BENCHMARK(BM_cuda_forward_multi_layered)->ArgsProduct({{1, 64, 256, 1024, 4096}, {1, 32, 128}})->ArgNames({"B", "K"})->Unit(benchmark::kMicrosecond)->UseManualTime();
 BENCHMARK(BM_cuda_forward_ensemble)->ArgsProduct({{1, 64, 1024}, FWD_K})->ArgNames({"B", "K"})->Unit(benchmark::kMicrosecond)->UseManualTime();
 BENCHMARK(BM_cpu_forward_multi)->ArgsProduct({{1, 64}, FWD_K})->ArgNames({"B", "K"})->Unit(benchmark::kMicrosecond)->UseRealTime();

@@ -18,8 +18,13 @@ namespace miso::cuda {
 
 namespace {
 
-constexpr int kThreads = 256;
-constexpr int kRows = 8;  // rows (tokens) per thread in block_linear
+// Block shapes of the fused kernel: (threads per block, rows (tokens) per thread in block_linear).
+// More threads with fewer rows each keep more loads in flight (the B = 1 forward waits on L2
+// latency); fewer, with more rows, reuse each weight load more (large B). DeviceModel::fused_shape.
+template <int Threads, int Rows>
+struct FusedShape {
+  static constexpr int kThreads = Threads, kRows = Rows;
+};
 
 ForwardOffsets make_offsets(const nn::TransformerConfig& c) {
   MISO_CHECK(c.n_layer <= kForwardMaxLayers, "CUDA forward: at most ", kForwardMaxLayers, " layers (got ", c.n_layer, ")");
@@ -61,6 +66,7 @@ __host__ __device__ inline SmemLayout smem_layout(int T, int C, int NH) {
 //! Scalar path of block_linear (any IC, OC, alignment). Thread -> (output column o, kRows
 //! consecutive tokens); lanes take consecutive o, so weight reads coalesce and input reads are
 //! shared-memory broadcasts.
+template <int kRows>
 __device__ void block_linear_scalar(float* out, int ld_out, const float* in, int ld_in, const float* __restrict__ Wt,
                                     const float* __restrict__ b, int T, int IC, int OC, bool accumulate) {
   const int row_tiles = (T + kRows - 1) / kRows;
@@ -89,12 +95,13 @@ __device__ void block_linear_scalar(float* out, int ld_out, const float* in, int
 //! Vector path (IC, OC, ld_in multiples of 4, 16-byte aligned): thread -> a tile of kRows tokens x
 //! 4 output columns; per 4 inputs it reads kRows float4 of activations (shared) and 4 float4 of
 //! weights (global, coalesced across lanes) for 16*kRows FMAs. Otherwise the scalar path.
+template <int kRows>
 __device__ void block_linear(float* out, int ld_out, const float* in, int ld_in, const float* __restrict__ Wt,
                              const float* __restrict__ b, int T, int IC, int OC, bool accumulate) {
   const bool vec = (IC % 4 == 0) && (OC % 4 == 0) && (ld_in % 4 == 0) &&
                    (((reinterpret_cast<unsigned long long>(in) | reinterpret_cast<unsigned long long>(Wt)) & 15ull) == 0);
   if (!vec) {
-    block_linear_scalar(out, ld_out, in, ld_in, Wt, b, T, IC, OC, accumulate);
+    block_linear_scalar<kRows>(out, ld_out, in, ld_in, Wt, b, T, IC, OC, accumulate);
     return;
   }
   const int row_tiles = (T + kRows - 1) / kRows, col_tiles = OC / 4;
@@ -154,7 +161,8 @@ __device__ void block_layernorm(float* out, const float* in, const float* __rest
 
 //! Grid (B, members); block -> one problem's whole network for one member. Threads cooperate on
 //! each layer (block_linear / block_layernorm mappings above); __syncthreads between layers.
-__global__ void __launch_bounds__(kThreads) fused_forward_kernel(ForwardOffsets f, const float* __restrict__ params,
+template <class Shape>
+__global__ void __launch_bounds__(Shape::kThreads) fused_forward_kernel(ForwardOffsets f, const float* __restrict__ params,
                                                                  const float* __restrict__ src, float* __restrict__ out,
                                                                  int members) {
   extern __shared__ float4 smem_v4[];  // float4: 16-byte aligned for the vector path
@@ -173,7 +181,7 @@ __global__ void __launch_bounds__(kThreads) fused_forward_kernel(ForwardOffsets 
   // Embedding with bias, plus positions / sqrt(C). The source rows are staged in ln.
   for (int i = threadIdx.x; i < T * f.src_dim; i += blockDim.x) ln[i] = in[i];
   __syncthreads();
-  block_linear(xs, C, ln, f.src_dim, P + f.enc_w, P + f.enc_b, T, f.src_dim, C, false);
+  block_linear<Shape::kRows>(xs, C, ln, f.src_dim, P + f.enc_w, P + f.enc_b, T, f.src_dim, C, false);
   __syncthreads();
   const float pos_scale = 1.f / sqrtf(float(C));
   for (int i = threadIdx.x; i < T * C; i += blockDim.x) xs[i] += pos_scale * __ldg(P + f.pos + i);
@@ -183,7 +191,7 @@ __global__ void __launch_bounds__(kThreads) fused_forward_kernel(ForwardOffsets 
   for (int l = 0; l < f.n_layer; ++l) {
     block_layernorm(ln, xs, P + f.ln1[l], T, C);
     __syncthreads();
-    block_linear(qkv, L.ld_qkv, ln, C, P + f.qkv[l], nullptr, T, C, 3 * C, false);
+    block_linear<Shape::kRows>(qkv, L.ld_qkv, ln, C, P + f.qkv[l], nullptr, T, C, 3 * C, false);
     __syncthreads();
     // Scores: thread -> (head, query i, key j).
     for (int idx = threadIdx.x; idx < NH * T * T; idx += blockDim.x) {
@@ -218,24 +226,24 @@ __global__ void __launch_bounds__(kThreads) fused_forward_kernel(ForwardOffsets 
       ln[idx] = s;
     }
     __syncthreads();
-    block_linear(xs, C, ln, C, P + f.proj[l], nullptr, T, C, C, true);
+    block_linear<Shape::kRows>(xs, C, ln, C, P + f.proj[l], nullptr, T, C, C, true);
     __syncthreads();
     block_layernorm(ln, xs, P + f.ln2[l], T, C);
     __syncthreads();
-    block_linear(fch, 4 * C, ln, C, P + f.fc[l], nullptr, T, C, 4 * C, false);
+    block_linear<Shape::kRows>(fch, 4 * C, ln, C, P + f.fc[l], nullptr, T, C, 4 * C, false);
     __syncthreads();
     for (int i = threadIdx.x; i < T * 4 * C; i += blockDim.x) {
       const float v = fch[i];
       fch[i] = 0.5f * v * (1.f + erff(v * 0.70710678118654752440f));
     }
     __syncthreads();
-    block_linear(xs, C, fch, 4 * C, P + f.mlp[l], nullptr, T, 4 * C, C, true);
+    block_linear<Shape::kRows>(xs, C, fch, 4 * C, P + f.mlp[l], nullptr, T, 4 * C, C, true);
     __syncthreads();
   }
   // Decoder (no final LayerNorm, as the reference) straight into out (B, T, members*K, out_dim).
   const int OUT = f.OUT, row_stride = members * OUT;
   float* o = out + static_cast<long long>(b) * T * row_stride + m * OUT;
-  block_linear(o, row_stride, xs, C, P + f.dec_w, P + f.dec_b, T, C, OUT, false);
+  block_linear<Shape::kRows>(o, row_stride, xs, C, P + f.dec_w, P + f.dec_b, T, C, OUT, false);
   if (f.output_tanh) {
     __syncthreads();
     for (int i = threadIdx.x; i < T * OUT; i += blockDim.x) {
@@ -246,6 +254,23 @@ __global__ void __launch_bounds__(kThreads) fused_forward_kernel(ForwardOffsets 
 }
 
 }  // namespace
+
+namespace {
+// The instantiated shapes; fused_block_shapes() lists the same.
+template <class F>
+void for_each_fused_shape(F&& f) {
+  f(FusedShape<256, 8>{});
+  f(FusedShape<512, 4>{});
+  f(FusedShape<512, 8>{});
+  f(FusedShape<1024, 2>{});
+}
+}  // namespace
+
+std::vector<FusedBlockShape> fused_block_shapes() {
+  std::vector<FusedBlockShape> v;
+  for_each_fused_shape([&](auto shape) { v.push_back({decltype(shape)::kThreads, decltype(shape)::kRows}); });
+  return v;
+}
 
 size_t fused_forward_smem_bytes(const nn::TransformerConfig& c) {
   return static_cast<size_t>(smem_layout(c.src_len, c.n_embd, c.n_head).total) * sizeof(float);
@@ -267,8 +292,10 @@ DeviceModel upload_model(const nn::Model& model) {
   MISO_CUDA_CHECK(cudaDeviceGetAttribute(&max_smem, cudaDevAttrMaxSharedMemoryPerBlockOptin, dev));
   MISO_CHECK(d.smem_bytes <= static_cast<size_t>(max_smem), "CUDA forward: the fused kernel needs ", d.smem_bytes,
              " bytes of shared memory for this configuration, the device allows ", max_smem);
-  MISO_CUDA_CHECK(cudaFuncSetAttribute(fused_forward_kernel, cudaFuncAttributeMaxDynamicSharedMemorySize,
-                                       static_cast<int>(d.smem_bytes)));
+  for_each_fused_shape([&](auto shape) {
+    MISO_CUDA_CHECK(cudaFuncSetAttribute(fused_forward_kernel<decltype(shape)>, cudaFuncAttributeMaxDynamicSharedMemorySize,
+                                         static_cast<int>(d.smem_bytes)));
+  });
   std::vector<float> host(static_cast<size_t>(d.members) * d.params_per_member);
   const auto specs = nn::param_layout(c);
   for (int m = 0; m < d.members; ++m) {
@@ -343,8 +370,16 @@ void model_forward(const DeviceModel& m, const float* src, int B, float* out, cu
   }
   MISO_CHECK(impl == ForwardImpl::fused_block_per_problem, "CUDA forward: unknown implementation");
   const dim3 grid(static_cast<unsigned>(B), static_cast<unsigned>(m.members));
-  fused_forward_kernel<<<grid, kThreads, m.smem_bytes, stream>>>(m.offsets, m.params.data(), src, out, m.members);
-  MISO_CUDA_CHECK_LAUNCH("fused_forward_kernel");
+  bool launched = false;
+  for_each_fused_shape([&](auto shape) {
+    using Shape = decltype(shape);
+    if (launched || m.fused_shape.threads != Shape::kThreads || m.fused_shape.rows != Shape::kRows) return;
+    fused_forward_kernel<Shape><<<grid, Shape::kThreads, m.smem_bytes, stream>>>(m.offsets, m.params.data(), src, out, m.members);
+    MISO_CUDA_CHECK_LAUNCH("fused_forward_kernel");
+    launched = true;
+  });
+  MISO_CHECK(launched, "CUDA forward: no fused kernel for ", m.fused_shape.threads, " threads x ", m.fused_shape.rows,
+             " rows (see fused_block_shapes())");
 }
 
 }  // namespace miso::cuda

@@ -9,6 +9,7 @@
 #include <cuda_runtime_api.h>
 
 #include <memory>
+#include <vector>
 
 #include "cuda/common/buffer.h"
 #include "miso/nn/model.hpp"
@@ -37,6 +38,13 @@ struct ForwardOffsets {
   long long per_member;
 };
 
+//! The fused kernel's block shape: threads per block and tokens per thread in its matrix products.
+struct FusedBlockShape {
+  int threads = 256, rows = 8;
+};
+//! The shapes the fused kernel is built for (benchmarks compare them: bench/cuda/cuda_bench.cpp).
+std::vector<FusedBlockShape> fused_block_shapes();
+
 struct DeviceModel {
   nn::TransformerConfig config;
   int members = 0;
@@ -52,6 +60,7 @@ struct DeviceModel {
     DeviceBuffer<float> member_out;
   };
   std::shared_ptr<Layered> layered;
+  FusedBlockShape fused_shape;  //!< one of fused_block_shapes()
   int candidates() const { return config.K * members; }
 };
 

@@ -23,12 +23,12 @@ namespace miso {
 namespace {
 
 void check_forward(const std::string& task, int K, int B, nn::ModelKind kind, int members,
-                   cuda::ForwardImpl impl = cuda::ForwardImpl::fused_block_per_problem) {
+                   cuda::ForwardImpl impl = cuda::ForwardImpl::fused_block_per_problem, cuda::FusedBlockShape shape = {}) {
   if (cuda::visible_device_count() == 0) GTEST_SKIP() << "no CUDA device visible";
   std::random_device rd;
   const std::uint64_t seed = (static_cast<std::uint64_t>(rd()) << 32) ^ rd();
   SCOPED_TRACE(task + " K=" + std::to_string(K) + " B=" + std::to_string(B) + " seed " + std::to_string(seed) + " " +
-               cuda::forward_impl_name(impl));
+               cuda::forward_impl_name(impl) + " " + std::to_string(shape.threads) + "x" + std::to_string(shape.rows));
   const nn::TransformerConfig cfg = nn::default_config(task, kind == nn::ModelKind::Ensemble ? 1 : K);
   nn::Model model = nn::make_model(task, cfg, kind, members, seed);
   // Fresh weights beyond the init (biases and LayerNorm weights are 0 / 1 there): perturb all.
@@ -43,7 +43,8 @@ void check_forward(const std::string& task, int K, int B, nn::ModelKind kind, in
   std::vector<float> ref(static_cast<size_t>(B) * T * KD);
   nn::model_forward(model, src.data(), B, ref.data());
 
-  const cuda::DeviceModel dm = cuda::upload_model(model);
+  cuda::DeviceModel dm = cuda::upload_model(model);
+  dm.fused_shape = shape;
   cuda::DeviceBuffer<float> d_src(src.size()), d_out(ref.size() + 64);
   d_src.upload(src.data(), src.size());
   d_out.fill_bytes(0xFF);  // NaN everywhere, including the guard tail
@@ -87,6 +88,14 @@ INSTANTIATE_TEST_SUITE_P(AllTasks, LayeredForward,
                                             ::testing::Values(1, 7, 300)));
 TEST(LayeredForwardEnsemble, MatchesCpuForward) {
   check_forward("driving", 1, 7, nn::ModelKind::Ensemble, 5, cuda::ForwardImpl::layered_cublas);
+}
+// Every block shape of the fused kernel (tokens per thread: T = 40 is not a multiple of 8 or 16 rows).
+TEST(FusedForwardShapes, EveryShapeMatchesCpuForward) {
+  for (const cuda::FusedBlockShape& s : cuda::fused_block_shapes()) {
+    check_forward("driving", 32, 3, nn::ModelKind::Transformer, 1, cuda::ForwardImpl::fused_block_per_problem, s);
+    check_forward("cartpole", 1, 5, nn::ModelKind::Transformer, 1, cuda::ForwardImpl::fused_block_per_problem, s);
+    check_forward("driving", 1, 2, nn::ModelKind::Ensemble, 3, cuda::ForwardImpl::fused_block_per_problem, s);
+  }
 }
 TEST(AutomaticForward, MatchesCpuForwardAboveTheLayeredThreshold) {
   check_forward("reacher", 32, cuda::kLayeredFromBatch + 3, nn::ModelKind::Transformer, 1, cuda::ForwardImpl::automatic);

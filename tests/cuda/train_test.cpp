@@ -8,7 +8,9 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <random>
 #include <vector>
@@ -193,6 +195,9 @@ void expect_trainers_agree(nn::TrainOptions o) {
   o.backend = Backend::Cuda;
   const nn::TrainResult gpu = nn::train_model(d, o);
   ASSERT_EQ(cpu.history.size(), gpu.history.size());
+  double worst_loss = 0;
+  for (size_t e = 0; e < cpu.history.size(); ++e)
+    worst_loss = std::max(worst_loss, std::abs(gpu.history[e].train_loss / cpu.history[e].train_loss - 1));
   for (size_t e = 0; e < cpu.history.size(); ++e) {
     SCOPED_TRACE("epoch " + std::to_string(e + 1));
     EXPECT_NEAR(gpu.history[e].train_loss, cpu.history[e].train_loss, 1e-3 * std::abs(cpu.history[e].train_loss));
@@ -203,6 +208,10 @@ void expect_trainers_agree(nn::TrainOptions o) {
   }
   const auto pc = flat(cpu.last), pg = flat(gpu.last);
   EXPECT_TRUE(norm_close(pg, pc, 0, pc.size(), 1e-2, "final parameters"));
+  double num = 0, den = 0;
+  for (size_t i = 0; i < pc.size(); ++i) { num += double(pg[i] - pc[i]) * (pg[i] - pc[i]); den += double(pc[i]) * pc[i]; }
+  std::printf("[train parity] %zu epochs: worst train-loss relative difference %.3g, final parameters %.3g (relative norm)\n",
+              cpu.history.size(), worst_loss, std::sqrt(num / den));
   for (float v : pg) ASSERT_TRUE(std::isfinite(v));
 }
 

@@ -290,6 +290,7 @@ DeviceModel upload_model(const nn::Model& model) {
   int dev = 0, max_smem = 0;
   MISO_CUDA_CHECK(cudaGetDevice(&dev));
   MISO_CUDA_CHECK(cudaDeviceGetAttribute(&max_smem, cudaDevAttrMaxSharedMemoryPerBlockOptin, dev));
+  MISO_CUDA_CHECK(cudaDeviceGetAttribute(&d.sm_count, cudaDevAttrMultiProcessorCount, dev));
   MISO_CHECK(d.smem_bytes <= static_cast<size_t>(max_smem), "CUDA forward: the fused kernel needs ", d.smem_bytes,
              " bytes of shared memory for this configuration, the device allows ", max_smem);
   for_each_fused_shape([&](auto shape) {
@@ -330,13 +331,8 @@ const char* forward_impl_name(ForwardImpl impl) {
   switch (impl) {
     case ForwardImpl::fused_block_per_problem: return "fused_block_per_problem";
     case ForwardImpl::layered_cublas: return "layered_cublas";
-    case ForwardImpl::automatic: return "automatic";
   }
   return "?";
-}
-
-ForwardImpl default_forward_impl(const DeviceModel&, int B) {
-  return B >= kLayeredFromBatch ? ForwardImpl::layered_cublas : ForwardImpl::fused_block_per_problem;
 }
 
 namespace {
@@ -362,7 +358,6 @@ void layered_forward(const DeviceModel& m, const float* src, int B, float* out, 
 
 void model_forward(const DeviceModel& m, const float* src, int B, float* out, cudaStream_t stream, ForwardImpl impl) {
   MISO_CHECK(B >= 1 && src && out, "CUDA forward: need B >= 1 and device pointers");
-  if (impl == ForwardImpl::automatic) impl = default_forward_impl(m, B);
   if (impl == ForwardImpl::layered_cublas) {
     MISO_CHECK(m.layered != nullptr, "CUDA forward: this DeviceModel was not made by upload_model");
     layered_forward(m, src, B, out, stream);
@@ -370,15 +365,17 @@ void model_forward(const DeviceModel& m, const float* src, int B, float* out, cu
   }
   MISO_CHECK(impl == ForwardImpl::fused_block_per_problem, "CUDA forward: unknown implementation");
   const dim3 grid(static_cast<unsigned>(B), static_cast<unsigned>(m.members));
+  FusedBlockShape want = m.fused_shape;
+  if (want.threads == 0) want = B <= m.sm_count ? FusedBlockShape{512, 8} : FusedBlockShape{256, 8};
   bool launched = false;
   for_each_fused_shape([&](auto shape) {
     using Shape = decltype(shape);
-    if (launched || m.fused_shape.threads != Shape::kThreads || m.fused_shape.rows != Shape::kRows) return;
+    if (launched || want.threads != Shape::kThreads || want.rows != Shape::kRows) return;
     fused_forward_kernel<Shape><<<grid, Shape::kThreads, m.smem_bytes, stream>>>(m.offsets, m.params.data(), src, out, m.members);
     MISO_CUDA_CHECK_LAUNCH("fused_forward_kernel");
     launched = true;
   });
-  MISO_CHECK(launched, "CUDA forward: no fused kernel for ", m.fused_shape.threads, " threads x ", m.fused_shape.rows,
+  MISO_CHECK(launched, "CUDA forward: no fused kernel for ", want.threads, " threads x ", want.rows,
              " rows (see fused_block_shapes())");
 }
 

@@ -23,8 +23,9 @@ class DeviceTransformer;
 //! Kernel versions of the forward. fused_block_per_problem: grid (B, members), every layer of one
 //! problem in one block, activations in shared memory, weights read from global memory (L2-resident).
 //! layered_cublas: layer by layer over the whole batch (cuda/nn/transformer_train.h: cuBLAS GEMMs
-//! plus kernels), for large B. automatic: the faster of the two for B (default_forward_impl).
-enum class ForwardImpl { fused_block_per_problem, layered_cublas, automatic };
+//! plus kernels; the training forward in eval mode). On the H100 the fused kernel is the faster at
+//! every measured B (1 .. 4096; bench/results/cuda_2026-12-14_h100_s3.md), so it is the default.
+enum class ForwardImpl { fused_block_per_problem, layered_cublas };
 const char* forward_impl_name(ForwardImpl impl);
 
 inline constexpr int kForwardMaxLayers = 16;
@@ -39,8 +40,11 @@ struct ForwardOffsets {
 };
 
 //! The fused kernel's block shape: threads per block and tokens per thread in its matrix products.
+//! {0, 0}: by batch size, 512 x 8 while every block has a multiprocessor to itself (B <= SM count:
+//! more warps hide the L2 latency of the weight reads; H100 B = 1: 231 vs 271 us), else 256 x 8
+//! (blocks share multiprocessors; 512 x 8 at B = 1024: 1.84 vs 1.27 ms).
 struct FusedBlockShape {
-  int threads = 256, rows = 8;
+  int threads = 0, rows = 0;
 };
 //! The shapes the fused kernel is built for (benchmarks compare them: bench/cuda/cuda_bench.cpp).
 std::vector<FusedBlockShape> fused_block_shapes();
@@ -60,7 +64,8 @@ struct DeviceModel {
     DeviceBuffer<float> member_out;
   };
   std::shared_ptr<Layered> layered;
-  FusedBlockShape fused_shape;  //!< one of fused_block_shapes()
+  FusedBlockShape fused_shape;  //!< {0, 0} (by batch size) or one of fused_block_shapes()
+  int sm_count = 0;             //!< of the device it was uploaded to
   int candidates() const { return config.K * members; }
 };
 
@@ -70,16 +75,11 @@ DeviceModel upload_model(const nn::Model& model);
 //! Bytes of shared memory one block of the fused forward needs for this configuration.
 size_t fused_forward_smem_bytes(const nn::TransformerConfig& c);
 
-//! The implementation `automatic` picks: the fused kernel up to kLayeredFromBatch problems, the
-//! layered one from there (H100 measurements in bench/results/, driving configuration).
-inline constexpr int kLayeredFromBatch = 256;
-ForwardImpl default_forward_impl(const DeviceModel& m, int B);
-
 //! out (B, T, members*K, out_dim) standardized outputs for src (B, T, src_dim) standardized
 //! features, both device arrays (the layout of nn::model_forward). Asynchronous on stream. The
 //! layered path allocates its activations at its first call with a larger B than before: make that
 //! call outside a CUDA-graph capture. Calls sharing one DeviceModel must not run concurrently.
 void model_forward(const DeviceModel& m, const float* src, int B, float* out, cudaStream_t stream,
-                   ForwardImpl impl = ForwardImpl::automatic);
+                   ForwardImpl impl = ForwardImpl::fused_block_per_problem);
 
 }  // namespace miso::cuda

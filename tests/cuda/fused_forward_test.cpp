@@ -75,9 +75,10 @@ INSTANTIATE_TEST_SUITE_P(AllTasks, FusedForward,
                                             ::testing::Values(1, 32, 128), ::testing::Values(1, 7, 64)));
 
 TEST(FusedForwardEnsemble, MatchesCpuForward) { check_forward("driving", 1, 7, nn::ModelKind::Ensemble, 5); }
+// The default shape is chosen by batch size (fused_forward.h): B = 300 is above the H100's 132 SMs.
+TEST(FusedForwardLargeBatch, MatchesCpuForward) { check_forward("driving", 32, 300, nn::ModelKind::Transformer, 1); }
 
-// The layered (cuBLAS) path behind large batches, same bounds; B = 300 is above kLayeredFromBatch,
-// so `automatic` takes it too.
+// The layered (cuBLAS) path, same bounds.
 class LayeredForward : public ::testing::TestWithParam<std::tuple<std::string, int, int>> {};
 TEST_P(LayeredForward, MatchesCpuForward) {
   const auto [task, K, B] = GetParam();
@@ -96,9 +97,6 @@ TEST(FusedForwardShapes, EveryShapeMatchesCpuForward) {
     check_forward("cartpole", 1, 5, nn::ModelKind::Transformer, 1, cuda::ForwardImpl::fused_block_per_problem, s);
     check_forward("driving", 1, 2, nn::ModelKind::Ensemble, 3, cuda::ForwardImpl::fused_block_per_problem, s);
   }
-}
-TEST(AutomaticForward, MatchesCpuForwardAboveTheLayeredThreshold) {
-  check_forward("reacher", 32, cuda::kLayeredFromBatch + 3, nn::ModelKind::Transformer, 1, cuda::ForwardImpl::automatic);
 }
 
 // outputs_to_candidates vs the predictor's loop (host/nn/predictor.cpp) with a random scaler.

@@ -48,6 +48,8 @@ TEST(Cli, ToyTrainPredictAndResume) {
   // Errors exit with 2 and write nothing.
   EXPECT_EQ(WEXITSTATUS(run("predict --model " + data + " --problems " + probs + " --out " + tmp("bad.json"))), 2);
   EXPECT_EQ(WEXITSTATUS(run("train --task cartpole --data " + data + " --out " + tmp("bad.safetensors"))), 2);
+  EXPECT_EQ(WEXITSTATUS(run("train --task toy --data " + data + " --out " + tmp("bad.safetensors") + " --backend tpu")), 2);
+  EXPECT_FALSE(std::ifstream(tmp("bad.safetensors")).good());
   EXPECT_FALSE(std::ifstream(tmp("bad.json")).good());
 }
 

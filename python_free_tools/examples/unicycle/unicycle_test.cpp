@@ -216,8 +216,9 @@ TEST_F(Unicycle, GpuSolveMatchesCpu) {
     }
     // A box-DDP candidate whose float run is ill-conditioned may match neither: the unicycle's
     // sin/cos differ by an ulp between CUDA and glibc, a free-set test or an accept/reject flips, and
-    // the iterates part to a nearby solution (H100, 2026-12-14: 28 of 2048 candidates, each within 1 %
-    // of a CPU cost but one). More than 4 %, or one more than 5 % away from both, is a real disagreement.
+    // the iterates part to a nearby solution (H100, 2026-12-14: 28 of 2048 candidates; the 14 printed
+    // were within 0.5 % of one of the two CPU costs). More than 4 %, or one more than 5 % away from
+    // both, is a real disagreement.
     EXPECT_LE(no_match, static_cast<int>(cpu.cost.size() * 4 / 100)) << "box-ddp candidates matching the CPU in neither float nor double";
     for (int b = 0; b < B; ++b) same_selection += gpu.selected[b] == cpu.selected[b];
     std::printf("unicycle %s: %d of %zu candidates differ from the CPU in float, %d of them from the CPU in double too; %d of %d "

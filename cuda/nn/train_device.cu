@@ -42,7 +42,6 @@ class CudaTrainEngine final : public nn::TrainEngine {
       : in_(in), c_(in.options.config), net_(c_, stream_.get()), P_(nn::param_count(c_)), M_(static_cast<int>(in.model.members.size())) {
     const io::Dataset& d = in.data;
     const nn::TrainOptions& o = in.options;
-    MISO_CHECK(visible_device_count() > 0, "train --backend cuda: no CUDA device is visible");
     MISO_CHECK(has_loss_kernels(o.task), "train --backend cuda: task '", o.task,
                "' has no GPU loss kernels (built-ins: miso::cuda::register_backend(); others: miso::cuda::register_task<Task>())");
     MISO_CHECK(c_.src_len == d.H, "train --backend cuda: the network's src_len ", c_.src_len, " != the dataset's horizon ", d.H);
@@ -211,6 +210,7 @@ class CudaTrainEngine final : public nn::TrainEngine {
 
 void register_train_engine() {
   nn::set_cuda_train_engine([](const nn::TrainEngineInputs& in) -> std::unique_ptr<nn::TrainEngine> {
+    MISO_CHECK(visible_device_count() > 0, "train --backend cuda: no CUDA device is visible");
     return std::make_unique<CudaTrainEngine>(in);
   });
 }

@@ -39,7 +39,7 @@ nlohmann::json config_json(const DatagenOptions& o, int steps) {
 }
 
 // Pass 1 + pass 2 for episodes [s0, s1): rows in (episode, step) order.
-io::Dataset generate_chunk(const DatagenOptions& o, std::uint64_t s0, std::uint64_t s1, int steps) {
+io::Dataset generate_chunk(const DatagenOptions& o, std::uint64_t s0, std::uint64_t s1, int steps, DatagenReport& report) {
   const TaskShape sh = task_shape(o.task);
   const int NX = sh.nx, NU = sh.nu, H = sh.horizon;
   const int E = static_cast<int>(s1 - s0);
@@ -75,10 +75,15 @@ io::Dataset generate_chunk(const DatagenOptions& o, std::uint64_t s0, std::uint6
   const SolveResult<float> r = solve<float>(pb, d.warm_start_input_trajectory.data(), 1, o.oracle, Mode::Single);
   d.input_trajectory = r.controls;
   d.state_trajectory = r.states;
+  report.generated += pb.B;
+  for (int i = 0; i < pb.B; ++i) report.oracle_no_progress += !(r.cost[i] < r.initial_cost[i]);
   return d;
 }
 
 }  // namespace
+
+// The chunk loop of run_datagen (which adds the oracle check).
+static bool run_datagen_chunks(const DatagenOptions& o, DatagenReport& report);
 
 DatagenOptions default_datagen_options(const std::string& task) {
   DatagenOptions o;
@@ -89,7 +94,20 @@ DatagenOptions default_datagen_options(const std::string& task) {
   return o;
 }
 
-bool run_datagen(const DatagenOptions& o) {
+bool run_datagen(const DatagenOptions& o, DatagenReport* report_out) {
+  DatagenReport report;
+  const bool complete = run_datagen_chunks(o, report);
+  if (o.progress && report.generated > 0 && 2 * report.oracle_no_progress > report.generated)
+    std::fprintf(stderr,
+                 "datagen: note: the oracle did not lower the warm start's cost on %lld of %lld instances (their labels "
+                 "are the warm starts): fine if those warm starts are already optimal, otherwise the oracle's budget "
+                 "(iterations, line-search trials, samples, noise) is too small for %s\n",
+                 static_cast<long long>(report.oracle_no_progress), static_cast<long long>(report.generated), o.task.c_str());
+  if (report_out) *report_out = report;
+  return complete;
+}
+
+static bool run_datagen_chunks(const DatagenOptions& o, DatagenReport& report) {
   const TaskShape sh = task_shape(o.task);
   MISO_CHECK(o.seed_end > o.seed_begin, "datagen: the seed range [", o.seed_begin, ", ", o.seed_end, ") is empty");
   MISO_CHECK(!o.out.empty(), "datagen: no output path");
@@ -119,7 +137,7 @@ bool run_datagen(const DatagenOptions& o) {
   int chunks = 0;
   while (next < o.seed_end) {
     const std::uint64_t stop = std::min<std::uint64_t>(o.seed_end, next + o.chunk_episodes);
-    io::Dataset chunk = generate_chunk(o, next, stop, steps);
+    io::Dataset chunk = generate_chunk(o, next, stop, steps, report);
     if (done.n == 0) done = std::move(chunk);  // an empty dataset has no episode column to keep
     else io::append_dataset(done, chunk);
     progress.tick(static_cast<long long>(stop - next));

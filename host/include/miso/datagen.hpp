@@ -27,8 +27,17 @@ struct DatagenOptions {
 //! Paper defaults for a task: its optimizer at the online and oracle presets.
 DatagenOptions default_datagen_options(const std::string& task);
 
-//! Runs (or resumes) data generation; returns true when the dataset at `out` is complete.
-bool run_datagen(const DatagenOptions& options);
+//! What a run_datagen call did (the instances it generated; a resumed run's earlier ones not counted).
+struct DatagenReport {
+  int64_t generated = 0;
+  int64_t oracle_no_progress = 0;  //!< instances whose oracle cost is not below the warm start's
+};
+
+//! Runs (or resumes) data generation; returns true when the dataset at `out` is complete. With
+//! progress on, a note on stderr when the oracle lowered the cost on fewer than half of the instances
+//! (their labels are then the warm starts: right if those were optimal, else the oracle's budget is
+//! too small for the task).
+bool run_datagen(const DatagenOptions& options, DatagenReport* report = nullptr);
 
 //! Concatenates shard files (same task, disjoint episode seeds) into `out`, ordered by seed.
 void merge_datasets(const std::vector<std::string>& shards, const std::string& out);

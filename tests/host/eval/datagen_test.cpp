@@ -80,6 +80,31 @@ TEST_P(Datagen, ShardsMergeToTheWhole) {
 
 INSTANTIATE_TEST_SUITE_P(Tasks, Datagen, ::testing::Values("cartpole", "reacher", "driving"));
 
+// An oracle that cannot move (MPPI without noise: every sample is the nominal) is counted on every
+// instance and noted; the paper's oracle improves on most instances and is not.
+TEST(DatagenOracleCheck, AStalledOracleIsCountedAndNoted) {
+  DatagenOptions o = small("reacher", tmp("stalled"), 0, 2);
+  o.oracle.mppi.noise_sigma = {0.0, 0.0};
+  o.progress = true;
+  DatagenReport r;
+  ::testing::internal::CaptureStderr();
+  ASSERT_TRUE(run_datagen(o, &r));
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  EXPECT_EQ(r.generated, 2 * o.steps);
+  EXPECT_EQ(r.oracle_no_progress, r.generated);
+  EXPECT_NE(err.find("the oracle did not lower the warm start's cost"), std::string::npos) << err;
+
+  DatagenOptions p = small("reacher", tmp("oracle_ok"), 0, 2);
+  p.progress = true;
+  DatagenReport q;
+  ::testing::internal::CaptureStderr();
+  ASSERT_TRUE(run_datagen(p, &q));
+  const std::string err2 = ::testing::internal::GetCapturedStderr();
+  EXPECT_EQ(q.generated, 2 * p.steps);
+  EXPECT_LT(2 * q.oracle_no_progress, q.generated);
+  EXPECT_EQ(err2.find("did not lower"), std::string::npos) << err2;
+}
+
 TEST(DatagenErrors, ResumeWithOtherOptionsIsRefused) {
   auto o = small("cartpole", tmp("opts"), 0, 6);
   o.stop_after_chunks = 1;

@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string>
 
 #include "cuda/common/check.h"
 #include "kernels/common/dropout.hpp"
@@ -71,6 +72,14 @@ __global__ void for_each_kernel(int64_t n, F f) {
 template <class F>
 void for_each(int64_t n, F f, cudaStream_t s) {
   if (n > 0) for_each_kernel<<<grid_for(n), kThreads, 0, s>>>(n, f);
+}
+// An elementwise layer of n values: the size check, the launch, the launch check, under `name`.
+template <class F>
+void elementwise(const char* name, int64_t n, F f, cudaStream_t s) {
+  MISO_CHECK(n >= 0, "cuda ", name, ": n = ", n, " < 0");
+  for_each(n, f, s);
+  const cudaError_t e = cudaGetLastError();
+  if (e != cudaSuccess) detail::throw_cuda_error(e, (std::string("launch of ") + name).c_str(), __FILE__, __LINE__);
 }
 
 template <class S> struct Fill { S* y; S v; __device__ void operator()(int64_t i) const { y[i] = v; } };
@@ -340,45 +349,31 @@ void layernorm_backward(S* dinp, S* dw, const S* dout, const S* inp, const S* w,
 // ---- elementwise ----
 template <class S>
 void gelu_forward(S* out, const S* inp, int64_t n, cudaStream_t s) {
-  MISO_CHECK(n >= 0, "cuda gelu_forward: n = ", n, " < 0");
-  for_each(n, GeluFwd<S>{out, inp}, s);
-  MISO_CUDA_CHECK_LAUNCH("gelu_forward");
+  elementwise("gelu_forward", n, GeluFwd<S>{out, inp}, s);
 }
 template <class S>
 void gelu_backward(S* dinp, const S* inp, const S* dout, int64_t n, cudaStream_t s) {
-  MISO_CHECK(n >= 0, "cuda gelu_backward: n = ", n, " < 0");
-  for_each(n, GeluBack<S>{dinp, inp, dout}, s);
-  MISO_CUDA_CHECK_LAUNCH("gelu_backward");
+  elementwise("gelu_backward", n, GeluBack<S>{dinp, inp, dout}, s);
 }
 template <class S>
 void multiply(S* y, const S* a, const S* b, int64_t n, cudaStream_t s) {
-  MISO_CHECK(n >= 0, "cuda multiply: n = ", n, " < 0");
-  for_each(n, Mul<S>{y, a, b}, s);
-  MISO_CUDA_CHECK_LAUNCH("multiply");
+  elementwise("multiply", n, Mul<S>{y, a, b}, s);
 }
 template <class S>
 void add_inplace(S* y, const S* x, int64_t n, cudaStream_t s) {
-  MISO_CHECK(n >= 0, "cuda add_inplace: n = ", n, " < 0");
-  for_each(n, AddTo<S>{y, x}, s);
-  MISO_CUDA_CHECK_LAUNCH("add_inplace");
+  elementwise("add_inplace", n, AddTo<S>{y, x}, s);
 }
 template <class S>
 void multiply_accumulate(S* y, const S* a, const S* b, int64_t n, cudaStream_t s) {
-  MISO_CHECK(n >= 0, "cuda multiply_accumulate: n = ", n, " < 0");
-  for_each(n, MulAcc<S>{y, a, b}, s);
-  MISO_CUDA_CHECK_LAUNCH("multiply_accumulate");
+  elementwise("multiply_accumulate", n, MulAcc<S>{y, a, b}, s);
 }
 template <class S>
 void tanh_forward(S* y, int64_t n, cudaStream_t s) {
-  MISO_CHECK(n >= 0, "cuda tanh_forward: n = ", n, " < 0");
-  for_each(n, Tanh<S>{y}, s);
-  MISO_CUDA_CHECK_LAUNCH("tanh_forward");
+  elementwise("tanh_forward", n, Tanh<S>{y}, s);
 }
 template <class S>
 void tanh_backward(S* dpre, const S* dout, const S* out, int64_t n, cudaStream_t s) {
-  MISO_CHECK(n >= 0, "cuda tanh_backward: n = ", n, " < 0");
-  for_each(n, TanhBack<S>{dpre, dout, out}, s);
-  MISO_CUDA_CHECK_LAUNCH("tanh_backward");
+  elementwise("tanh_backward", n, TanhBack<S>{dpre, dout, out}, s);
 }
 
 // ---- positions ----

@@ -81,13 +81,16 @@ template <class Task>
 TaskKernels builtin_kernels() {
   return {Task::kName, &launch_solve_task<Task, float>, &launch_solve_task<Task, double>};
 }
+std::vector<TaskKernels> builtin_task_kernels() {
+  return {builtin_kernels<ToyTask>(), builtin_kernels<CartpoleTask>(), builtin_kernels<ReacherTask>(),
+          builtin_kernels<DrivingTask>()};
+}
 // The built-ins are in the table from the start, so cuda::solve needs no registration call for them
 // (register_backend() also fills the host registry's slots behind miso::solve(..., Backend::Cuda)).
 KernelTable& kernel_table() {
   static KernelTable* t = [] {  // never destroyed (see context())
     auto* k = new KernelTable;
-    k->tasks = {builtin_kernels<ToyTask>(), builtin_kernels<CartpoleTask>(), builtin_kernels<ReacherTask>(),
-                builtin_kernels<DrivingTask>()};
+    k->tasks = builtin_task_kernels();
     return k;
   }();
   return *t;
@@ -240,16 +243,8 @@ void register_task_kernels(const std::string& name, LaunchSolveFn<float> f, Laun
   t.tasks.push_back({name, f, d});
 }
 
-template <class Task>
-void register_builtin() {
-  register_task_kernels(Task::kName, &launch_solve_task<Task, float>, &launch_solve_task<Task, double>);
-}
-
 void register_backend() {
-  register_builtin<ToyTask>();
-  register_builtin<CartpoleTask>();
-  register_builtin<ReacherTask>();
-  register_builtin<DrivingTask>();
+  for (const TaskKernels& k : builtin_task_kernels()) register_task_kernels(k.name, k.f, k.d);
   train::register_builtin_loss_kernels();
   train::register_train_engine();
 }

@@ -46,15 +46,19 @@ void register_loss_kernels(const std::string& task, LaunchLossFn fn) {
 
 bool has_loss_kernels(const std::string& task) { return find(task) != nullptr; }
 
-void miso_loss(const std::string& task, nn::LossKind kind, const nn::LossWeights& w, const float* y, const double* u_mean,
-               const double* u_scale, const float* u_star, const float* x_star, int B, int K, float* dy, float grad_scale,
-               double* terms, LossWorkspace& ws, cudaStream_t s) {
+LaunchLossFn loss_kernels(const std::string& task) {
   const LaunchLossFn fn = find(task);
   if (!fn)
     throw Error("CUDA loss: task '" + task + "' has no GPU loss kernels (built-ins: call miso::cuda::register_backend() or "
                 "miso::cuda::train::register_builtin_loss_kernels(); your own task: miso::cuda::register_task<Task>() "
                 "from cuda/register_task.cuh)");
-  fn(kind, w, y, u_mean, u_scale, u_star, x_star, B, K, dy, grad_scale, terms, ws, s);
+  return fn;
+}
+
+void miso_loss(const std::string& task, nn::LossKind kind, const nn::LossWeights& w, const float* y, const double* u_mean,
+               const double* u_scale, const float* u_star, const float* x_star, int B, int K, float* dy, float grad_scale,
+               double* terms, LossWorkspace& ws, cudaStream_t s) {
+  loss_kernels(task)(kind, w, y, u_mean, u_scale, u_star, x_star, B, K, dy, grad_scale, terms, ws, s);
 }
 
 }  // namespace miso::cuda::train

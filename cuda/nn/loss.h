@@ -40,6 +40,9 @@ using LaunchLossFn = void (*)(nn::LossKind, const nn::LossWeights&, const float*
                               LossWorkspace& ws, cudaStream_t s);
 void register_loss_kernels(const std::string& task, LaunchLossFn fn);
 bool has_loss_kernels(const std::string& task);
+//! The task's launcher (for callers that run many losses of one task); throws miso::Error naming the
+//! task and how to register it when there is none. miso_loss is this plus the call.
+LaunchLossFn loss_kernels(const std::string& task);
 //! Registers the loss kernels of the built-in tasks (toy, cartpole, reacher, driving).
 void register_builtin_loss_kernels();
 

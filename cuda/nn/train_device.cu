@@ -39,11 +39,10 @@ __global__ void gather_rows_kernel(const int64_t* idx, int n, const float* feats
 class CudaTrainEngine final : public nn::TrainEngine {
  public:
   explicit CudaTrainEngine(const nn::TrainEngineInputs& in)
-      : in_(in), c_(in.options.config), net_(c_, stream_.get()), P_(nn::param_count(c_)), M_(static_cast<int>(in.model.members.size())) {
+      : in_(in), c_(in.options.config), loss_(loss_kernels(in.options.task)), net_(c_, stream_.get()), P_(nn::param_count(c_)),
+        M_(static_cast<int>(in.model.members.size())) {
     const io::Dataset& d = in.data;
     const nn::TrainOptions& o = in.options;
-    MISO_CHECK(has_loss_kernels(o.task), "train --backend cuda: task '", o.task,
-               "' has no GPU loss kernels (built-ins: miso::cuda::register_backend(); others: miso::cuda::register_task<Task>())");
     MISO_CHECK(c_.src_len == d.H, "train --backend cuda: the network's src_len ", c_.src_len, " != the dataset's horizon ", d.H);
     fs_ = c_.src_len * c_.src_dim;
     us_ = d.H * d.nu;
@@ -101,7 +100,7 @@ class CudaTrainEngine final : public nn::TrainEngine {
       dy_.reserve(y_.size());
       net_.forward(params, b_src_.data(), n, y_.data(), &drop);
       const float share = dp.size > 1 ? static_cast<float>(static_cast<double>(n) / static_cast<double>(end - begin)) : 1.f;
-      miso_loss(o.task, o.loss, o.weights, y_.data(), u_mean_.size() ? u_mean_.data() : nullptr,
+      loss_(o.loss, o.weights, y_.data(), u_mean_.size() ? u_mean_.data() : nullptr,
                 u_scale_.size() ? u_scale_.data() : nullptr, b_us_.data(), b_xs_.data(), n, K, dy_.data(), share, terms_.data(),
                 loss_ws_, s);
       net_.backward(params, dy_.data(), grads_.data(), nn::GradientMode::Overwrite);
@@ -146,13 +145,13 @@ class CudaTrainEngine final : public nn::TrainEngine {
                                           sizeof(float) * row, sizeof(float) * row, static_cast<size_t>(n) * T,
                                           cudaMemcpyDeviceToDevice, s));
       }
-      miso_loss(o.task, o.loss, o.weights, y_all_.data(), u_mean_.size() ? u_mean_.data() : nullptr,
+      loss_(o.loss, o.weights, y_all_.data(), u_mean_.size() ? u_mean_.data() : nullptr,
                 u_scale_.size() ? u_scale_.data() : nullptr, b_us_.data(), b_xs_.data(), n, KM, nullptr, 1.f, terms_.data(), loss_ws_, s);
       const nn::LossTerms r = download_terms();
-      sum.total += r.total * n; sum.ctrl += r.ctrl * n; sum.state += r.state * n; sum.pd += r.pd * n;
+      sum.add_scaled(r, n);
     }
     const double N = static_cast<double>(idx.size());
-    if (N > 0) { sum.total /= N; sum.ctrl /= N; sum.state /= N; sum.pd /= N; }
+    if (N > 0) sum.divide(N);
     return sum;
   }
 
@@ -192,6 +191,7 @@ class CudaTrainEngine final : public nn::TrainEngine {
 
   nn::TrainEngineInputs in_;
   nn::TransformerConfig c_;
+  LaunchLossFn loss_;  //!< the task's device loss, looked up once
   Stream stream_;
   DeviceTransformer<float> net_;
   int64_t P_;

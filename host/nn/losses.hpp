@@ -15,6 +15,11 @@ namespace miso::nn {
 //! reference selects its best checkpoint by.
 struct LossTerms {
   double total = 0, ctrl = 0, state = 0, pd = 0;
+  //! Adds w times every term of r (sample-weighted means over batches).
+  void add_scaled(const LossTerms& r, double w) {
+    total += w * r.total; ctrl += w * r.ctrl; state += w * r.state; pd += w * r.pd;
+  }
+  void divide(double n) { total /= n; ctrl /= n; state /= n; pd /= n; }
 };
 
 //! u (B, T, K, NU) candidates in physical units (T = Task::H); u_star (B, T, NU) oracle controls;

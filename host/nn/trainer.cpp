@@ -73,10 +73,10 @@ LossTerms validate_on_cpu(const io::Dataset& d, const std::vector<float>& feats,
     model_forward(m, b.src.data(), n, b.y.data());
     to_physical(m.scalers.input_trajectory, b.y, nu, b.u);
     const LossTerms r = miso_loss<float>(d.task, o.loss, o.weights, b.u.data(), b.us.data(), b.xs.data(), n, K, nullptr);
-    sum.total += r.total * n; sum.ctrl += r.ctrl * n; sum.state += r.state * n; sum.pd += r.pd * n;
+    sum.add_scaled(r, n);
   }
   const double N = static_cast<double>(val_idx.size());
-  if (N > 0) { sum.total /= N; sum.ctrl /= N; sum.state /= N; sum.pd /= N; }
+  if (N > 0) sum.divide(N);
   return sum;
 }
 

@@ -322,7 +322,6 @@ DeviceModel upload_model(const nn::Model& model) {
   for (int m = 0; m < d.members; ++m)
     MISO_CUDA_CHECK(cudaMemcpy(d.layered->params.data() + static_cast<size_t>(m) * d.params_per_member, model.members[m].data(),
                                sizeof(float) * d.params_per_member, cudaMemcpyHostToDevice));
-  d.layered->net = std::make_shared<train::DeviceTransformer<float>>(c, nullptr);
   MISO_CUDA_CHECK(cudaDeviceSynchronize());
   return d;
 }
@@ -338,6 +337,9 @@ const char* forward_impl_name(ForwardImpl impl) {
 namespace {
 void layered_forward(const DeviceModel& m, const float* src, int B, float* out, cudaStream_t stream) {
   DeviceModel::Layered& L = *m.layered;
+  // Made at the first layered call: a cuBLAS handle and an activation arena that fused-only users
+  // never need.
+  if (!L.net) L.net = std::make_shared<train::DeviceTransformer<float>>(m.config, stream);
   L.net->set_stream(stream);
   const int T = m.config.src_len, row = m.config.K * m.config.out_dim;
   for (int k = 0; k < m.members; ++k) {

@@ -56,8 +56,9 @@ struct DeviceModel {
   ForwardOffsets offsets{};
   size_t smem_bytes = 0;
   DeviceBuffer<float> params;  //!< (members, params_per_member), param_layout offsets, linear weights as (IC, OC)
-  //! The layered path's state: the weights in param_layout's own (torch) layout, the network's
-  //! activation arena (sized at the first call for the largest B seen) and an ensemble's staging.
+  //! The layered path's state: the weights in param_layout's own (torch) layout, the network
+  //! (cuBLAS handle and activation arena, made at the first layered call and sized for the largest
+  //! B seen) and an ensemble's staging.
   struct Layered {
     DeviceBuffer<float> params;  //!< (members, params_per_member), torch layout
     std::shared_ptr<train::DeviceTransformer<float>> net;

@@ -26,13 +26,13 @@ namespace {
 // Rows idx[0, n) of three per-instance arrays (row sizes fs, us, xs) into contiguous batch arrays.
 __global__ void gather_rows_kernel(const int64_t* idx, int n, const float* feats, int fs, const float* u, int us,
                                    const float* x, int xs, float* bf, float* bu, float* bx) {
-  const int i = blockIdx.y;
-  if (i >= n) return;
-  const int64_t j = idx[i];
-  for (int e = blockIdx.x * blockDim.x + threadIdx.x; e < fs + us + xs; e += gridDim.x * blockDim.x) {
-    if (e < fs) bf[static_cast<int64_t>(i) * fs + e] = feats[j * fs + e];
-    else if (e < fs + us) bu[static_cast<int64_t>(i) * us + (e - fs)] = u[j * us + (e - fs)];
-    else bx[static_cast<int64_t>(i) * xs + (e - fs - us)] = x[j * xs + (e - fs - us)];
+  for (int i = blockIdx.y; i < n; i += gridDim.y) {  // gridDim.y is capped at 65535: batches may be larger
+    const int64_t j = idx[i];
+    for (int e = blockIdx.x * blockDim.x + threadIdx.x; e < fs + us + xs; e += gridDim.x * blockDim.x) {
+      if (e < fs) bf[static_cast<int64_t>(i) * fs + e] = feats[j * fs + e];
+      else if (e < fs + us) bu[static_cast<int64_t>(i) * us + (e - fs)] = u[j * us + (e - fs)];
+      else bx[static_cast<int64_t>(i) * xs + (e - fs - us)] = x[j * xs + (e - fs - us)];
+    }
   }
 }
 
@@ -175,7 +175,7 @@ class CudaTrainEngine final : public nn::TrainEngine {
     b_us_.reserve(static_cast<size_t>(n) * us_);
     b_xs_.reserve(static_cast<size_t>(n) * xs_);
     const int per = fs_ + us_ + xs_;
-    const dim3 grid(static_cast<unsigned>(std::min(8, (per + 255) / 256)), static_cast<unsigned>(n));
+    const dim3 grid(static_cast<unsigned>(std::min(8, (per + 255) / 256)), static_cast<unsigned>(std::min(n, 65535)));
     gather_rows_kernel<<<grid, 256, 0, s>>>(idx_.data(), n, feats_.data(), fs_, us_all_.data(), us_, xs_all_.data(), xs_,
                                             b_src_.data(), b_us_.data(), b_xs_.data());
     MISO_CUDA_CHECK_LAUNCH("gather_rows_kernel");

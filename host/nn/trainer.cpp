@@ -342,18 +342,26 @@ TrainResult train_model(const io::Dataset& data, const TrainOptions& o) {
       best.training_json = training_json(e + 1);
       if (!o.best_out.empty()) save_model(o.best_out, best);
     }
-    if (validate_now) save_checkpoint(e + 1);
     rep.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+    const double epoch_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const bool out_of_time = o.time_limit_s > 0 && e + 1 < last_epoch && rep.elapsed_s + epoch_s > o.time_limit_s;
+    if (out_of_time && !validate_now) engine->sync_to_host();
+    if (validate_now || out_of_time) save_checkpoint(e + 1);
     rep.eta_s = seconds_this_call / static_cast<double>(e + 1 - start_epoch) * (o.epochs - e - 1);
     if (o.progress) o.progress(rep);
     result.history.push_back(rep);
     result.epochs_done = e + 1;
+    if (out_of_time) break;
   }
   engine->sync_to_host();
   if (result.epochs_done == 0) result.epochs_done = start_epoch;
   model.training_json = training_json(result.epochs_done);
   result.last = model;
   result.best = best;
+  // The whole run's record, not the one of the epoch the best was found at: an interrupted and
+  // resumed run then writes the same bytes as an uninterrupted one.
+  result.best.training_json = model.training_json;
+  result.complete = result.epochs_done == o.epochs;
   result.samples_per_s = static_cast<double>(samples_this_call) / std::max(seconds_this_call, 1e-9);
   return result;
 }

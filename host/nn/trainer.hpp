@@ -55,6 +55,11 @@ struct TrainOptions {
   std::string best_out;                 //!< the best model, written when it changes; "" = none
   std::string resume;                   //!< a checkpoint to continue from
   int stop_after_epochs = -1;           //!< stop after this many epochs in this call, as if interrupted
+  //! > 0: a graceful stop for runs that span several sessions of a time-limited machine: after an
+  //! epoch, if this call's elapsed time plus that epoch's duration would pass the limit, a checkpoint
+  //! of the epoch reached is written and training returns (TrainResult::complete false); --resume
+  //! continues from it to the bits of an uninterrupted run.
+  double time_limit_s = 0;
   std::function<void(const EpochReport&)> progress;
   DataParallel data_parallel;
   Backend backend = Backend::Cpu;        //!< Cuda: the engine cuda/nn/train_device.cu installs (set_cuda_train_engine)
@@ -64,6 +69,7 @@ struct TrainResult {
   Model best, last;
   std::vector<EpochReport> history;     //!< this call's epochs
   int epochs_done = 0;
+  bool complete = false;                //!< epochs_done == options.epochs
   double samples_per_s = 0;             //!< over this call
 };
 

@@ -11,3 +11,7 @@ target_include_directories(bench_report_test PRIVATE ${CMAKE_SOURCE_DIR}/python_
 miso_add_test(bench_report_cli_test ${CMAKE_CURRENT_LIST_DIR}/bench_report_cli_test.cpp)
 target_compile_definitions(bench_report_cli_test PRIVATE MISO_BIN="$<TARGET_FILE:miso>")
 add_dependencies(bench_report_cli_test miso)
+# `miso train-jobs` and `train --time-limit-min`: interrupted and continued runs give the uninterrupted bytes.
+miso_add_test(train_jobs_test ${CMAKE_CURRENT_LIST_DIR}/train_jobs_test.cpp)
+target_compile_definitions(train_jobs_test PRIVATE MISO_BIN="$<TARGET_FILE:miso>")
+add_dependencies(train_jobs_test miso)

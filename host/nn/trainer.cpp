@@ -344,7 +344,8 @@ TrainResult train_model(const io::Dataset& data, const TrainOptions& o) {
     }
     rep.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
     const double epoch_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    const bool out_of_time = o.time_limit_s > 0 && e + 1 < last_epoch && rep.elapsed_s + epoch_s > o.time_limit_s;
+    const bool out_of_time = e + 1 < last_epoch && ((o.time_limit_s > 0 && rep.elapsed_s + epoch_s > o.time_limit_s) ||
+                                                    (o.stop_requested && o.stop_requested()));
     if (out_of_time && !validate_now) engine->sync_to_host();
     if (validate_now || out_of_time) save_checkpoint(e + 1);
     rep.eta_s = seconds_this_call / static_cast<double>(e + 1 - start_epoch) * (o.epochs - e - 1);

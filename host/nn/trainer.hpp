@@ -60,6 +60,8 @@ struct TrainOptions {
   //! of the epoch reached is written and training returns (TrainResult::complete false); --resume
   //! continues from it to the bits of an uninterrupted run.
   double time_limit_s = 0;
+  //! Polled after each epoch: true stops training as the time limit does (checkpoint, not complete).
+  std::function<bool()> stop_requested;
   std::function<void(const EpochReport&)> progress;
   DataParallel data_parallel;
   Backend backend = Backend::Cpu;        //!< Cuda: the engine cuda/nn/train_device.cu installs (set_cuda_train_engine)

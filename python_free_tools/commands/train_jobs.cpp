@@ -143,7 +143,7 @@ class DatasetCache {
   std::map<std::string, std::shared_ptr<Entry>> entries_;
 };
 
-void run_job(Job& j, DatasetCache& cache, Clock::time_point deadline, bool limited) {
+void run_job(Job& j, DatasetCache& cache, Clock::time_point deadline, bool limited, const std::string& stop_file) {
   const auto t0 = Clock::now();
   std::FILE* log = std::fopen(j.log.c_str(), "a");
   MISO_CHECK(log, "train-jobs: cannot write the log '", j.log, "'");
@@ -159,6 +159,7 @@ void run_job(Job& j, DatasetCache& cache, Clock::time_point deadline, bool limit
       std::fprintf(log, "resuming from %s\n", o.checkpoint.c_str());
     }
     if (limited) o.time_limit_s = std::max(1e-3, std::chrono::duration<double>(deadline - Clock::now()).count());
+    if (!stop_file.empty()) o.stop_requested = [stop_file] { return exists(stop_file); };
     if (!j.flags.quiet) o.progress = [log](const miso::nn::EpochReport& r) { miso::tools::print_epoch(log, r); };
     const miso::nn::TrainResult r = miso::nn::train_model(*data, o);
     j.epochs_done = r.epochs_done;
@@ -189,7 +190,7 @@ nlohmann::json summary_json(const std::vector<Job>& jobs, double wall_s) {
 }
 
 struct JobsFlags {
-  std::string jobs, log_dir = ".", summary;
+  std::string jobs, log_dir = ".", summary, stop_file;
   int parallel = 4;
   double time_limit_min = 0;
   bool dry_run = false;
@@ -212,6 +213,9 @@ MISO_COMMAND(
           ->capture_default_str();
       sub.add_option("--log-dir", f->log_dir, "where each job's log goes")->capture_default_str();
       sub.add_option("--summary", f->summary, "write a JSON summary (status, epochs, wall time, samples/s per job)");
+      sub.add_option("--stop-file", f->stop_file,
+                     "when this file appears, every job stops at its next epoch boundary as at the time limit (and no "
+                     "new job starts)");
       sub.add_flag("--dry-run", f->dry_run, "check the job file and print what would run");
       return [f]() {
         MISO_CHECK(f->parallel >= 1, "--parallel must be >= 1 (got ", f->parallel, ")");
@@ -236,7 +240,7 @@ MISO_COMMAND(
           for (size_t i = next++; i < jobs.size(); i = next++) {
             Job& j = jobs[i];
             if (j.status == "skipped") continue;
-            if (limited && Clock::now() >= deadline) {
+            if ((limited && Clock::now() >= deadline) || (!f->stop_file.empty() && exists(f->stop_file))) {
               j.status = "not started";
               continue;
             }
@@ -245,7 +249,7 @@ MISO_COMMAND(
               std::printf("start line %d: %s\n", j.line, j.flags.out.c_str());
               std::fflush(stdout);
             }
-            run_job(j, cache, deadline, limited);
+            run_job(j, cache, deadline, limited, f->stop_file);
             std::lock_guard<std::mutex> lock(print_mu);
             std::printf("%s line %d: %s (epoch %d/%d, %.0f s, %.0f samples/s)%s%s\n", j.status.c_str(), j.line, j.flags.out.c_str(),
                         j.epochs_done, j.options.epochs, j.wall_s, j.samples_per_s, j.error.empty() ? "" : ": ", j.error.c_str());

@@ -31,7 +31,7 @@ progress() {
 case "${1:-}" in
   start)
     { nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.sm,clocks.max.sm --format=csv; nproc; date -u +%FT%TZ;
-      git rev-parse HEAD 2>/dev/null; } | tee "$work/logs/card.txt"
+      echo "commit ${COMMIT:-$(git rev-parse --short HEAD 2>/dev/null || echo unknown)}"; } | tee "$work/logs/card.txt"
     [ -d paper_carry ] && ls paper_carry/models.tar.part* >/dev/null 2>&1 && bash "$run" unpack paper_carry
     # The GPU trainer's own tests at this commit, beside datagen (which uses the CPUs only).
     ( for t in cuda_train_test cuda_loss_test; do timeout 300 devbin/$t --gtest_brief=1 > "$work/logs/$t.log" 2>&1; echo "$t rc=$?" >> "$work/logs/gpu_tests.txt"; done ) &

@@ -216,6 +216,8 @@ EvalFile parse_eval_json(const json& doc, const std::string& where) {
     f.setting = r.value("setting", std::string());
     f.mode = r.value("mode", std::string());
     f.optimizer = r.value("optimizer", std::string());
+    if (r.contains("episodes")) f.episodes = static_cast<int>(number(r, "episodes", at));
+    if (r.contains("first_seed")) f.first_seed = static_cast<long long>(number(r, "first_seed", at));
     const int K = static_cast<int>(number(r, "K", at));
     for (size_t j = 0; j < r["rows"].size(); ++j) {
       const json& row = r["rows"][j];
@@ -226,6 +228,19 @@ EvalFile parse_eval_json(const json& doc, const std::string& where) {
       c.mean = number(row, "mean", rat);
       c.se = number(row, "se", rat);
       c.n = static_cast<int>(number(row, "n", rat));
+      if (row.contains("K")) c.candidates = static_cast<int>(number(row, "K", rat));
+      if (row.contains("share_not_worse_than_warm_start"))
+        c.share_not_worse = number(row, "share_not_worse_than_warm_start", rat);
+      if (row.contains("values")) {
+        const json& v = row["values"];
+        MISO_CHECK(v.is_array() && v.size() == static_cast<size_t>(c.n), rat, ": \"values\" is not an array of n = ", c.n,
+                   " numbers");
+        c.values.reserve(v.size());
+        for (size_t k = 0; k < v.size(); ++k) {
+          MISO_CHECK(v[k].is_number() && std::isfinite(v[k].get<double>()), rat, ": values[", k, "] is not a finite number");
+          c.values.push_back(v[k].get<double>());
+        }
+      }
       f.rows.push_back(c);
     }
   }

@@ -46,12 +46,17 @@ struct BenchFile {
 struct CostRow {
   std::string method;
   int K = 0;          //!< the K the report was asked for (MISO* then solves K + 1 candidates)
+  int candidates = 0; //!< the row's own "K": candidates handed to the optimizer (MISO*: K + 1); 0 if absent
   double mean = 0, se = 0;
   int n = 0;
+  double share_not_worse = -1;  //!< share_not_worse_than_warm_start; < 0 if absent
+  std::vector<double> values;   //!< per instance (one-off) or per episode (sequential); empty if absent, else n of them
 };
 struct EvalFile {
   std::string path;
   std::string task, setting, mode, optimizer;
+  int episodes = -1;           //!< -1 if absent
+  long long first_seed = -1;   //!< -1 if absent
   std::vector<CostRow> rows;  //!< every report of the file (a sweep gives one row per method and K)
 };
 

@@ -8,3 +8,5 @@ list(APPEND MISO_TOOL_SOURCES ${CMAKE_CURRENT_LIST_DIR}/solve.cpp ${CMAKE_CURREN
 list(APPEND MISO_TOOL_SOURCES ${CMAKE_CURRENT_LIST_DIR}/bench_report.cpp ${CMAKE_CURRENT_LIST_DIR}/../report/bench_json.cpp
   ${CMAKE_CURRENT_LIST_DIR}/../report/compare.cpp ${CMAKE_CURRENT_LIST_DIR}/../report/format.cpp
   ${CMAKE_CURRENT_LIST_DIR}/../report/report.cpp)
+# paper-report (the paper-scale results page) and its part of report/.
+list(APPEND MISO_TOOL_SOURCES ${CMAKE_CURRENT_LIST_DIR}/paper_report.cpp ${CMAKE_CURRENT_LIST_DIR}/../report/paper_scale.cpp)

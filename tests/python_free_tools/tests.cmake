@@ -15,3 +15,10 @@ add_dependencies(bench_report_cli_test miso)
 miso_add_test(train_jobs_test ${CMAKE_CURRENT_LIST_DIR}/train_jobs_test.cpp)
 target_compile_definitions(train_jobs_test PRIVATE MISO_BIN="$<TARGET_FILE:miso>")
 add_dependencies(train_jobs_test miso)
+# `miso paper-report` (report/paper_scale.*): its library compiled in, and the built binary for the command.
+miso_add_test(paper_report_test ${CMAKE_CURRENT_LIST_DIR}/paper_report_test.cpp
+  ${CMAKE_SOURCE_DIR}/python_free_tools/report/paper_scale.cpp ${CMAKE_SOURCE_DIR}/python_free_tools/report/bench_json.cpp
+  ${CMAKE_SOURCE_DIR}/python_free_tools/report/format.cpp ${CMAKE_SOURCE_DIR}/python_free_tools/plot/svg.cpp)
+target_include_directories(paper_report_test PRIVATE ${CMAKE_SOURCE_DIR}/python_free_tools)
+target_compile_definitions(paper_report_test PRIVATE MISO_BIN="$<TARGET_FILE:miso>" MISO_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+add_dependencies(paper_report_test miso)

@@ -52,7 +52,7 @@ namespace {
 
 struct EvalFlags {
   std::string task, setting = "one-off", mode = "single", methods = "warm-start,miso-wta,miso-wta-star", models, json, svg;
-  int K = 32, episodes = 20, steps = 0;
+  int K = 32, episodes = 20, steps = 0, episode_block = 0;
   std::vector<int> k_sweep;
   unsigned long long first_seed = 1000000;
   double sigma = 0.01;
@@ -92,6 +92,11 @@ MISO_COMMAND(
       sub.add_option("--episodes", f->episodes, "test episodes")->capture_default_str();
       sub.add_option("--seed,--episode-seed", f->first_seed, "seed of the first test episode (training data uses lower seeds)")->capture_default_str();
       sub.add_option("--steps", f->steps, "steps per episode (0: the task's default)");
+      sub.add_option("--episode-block", f->episode_block,
+                     "evaluate the episodes in consecutive blocks of about N (one-off: whole groups of 4 episodes, where "
+                     "a block's instances sit in the batch as in one block, so the merged report is the same) and merge "
+                     "them; bounds the one-off memory, which grows with episodes x steps (0: one block)")
+          ->capture_default_str();
       sub.add_option("--violation-beta", f->violation_beta,
                      "selection: argmin J + beta * violation (control box + the task's constraint_violation); "
                      "default: the task's (0 = argmin J)");
@@ -122,9 +127,25 @@ MISO_COMMAND(
           std::vector<int> ks = f->k_sweep.empty() ? std::vector<int>{f->K} : f->k_sweep;
           nlohmann::json all = nlohmann::json::array();
           std::vector<miso::EvalReport> reports;
+          // --episode-block: consecutive blocks of the episodes (eval_block's alignment), merged as ranks' are.
+          auto evaluate = [&](const miso::EvalOptions& whole) {
+            if (f->episode_block <= 0 || f->episode_block >= whole.episodes) return miso::dist::run_eval_sharded(whole, comm);
+            const int blocks = (whole.episodes + f->episode_block - 1) / f->episode_block;
+            std::vector<miso::EvalReport> parts;
+            for (int b = 0; b < blocks; ++b) {
+              const miso::EvalOptions part = miso::dist::eval_block(whole, b, blocks);
+              if (part.episodes == 0) continue;
+              if (comm.root() && whole.progress)
+                std::fprintf(stderr, "eval: episode block %d of %d (%d episodes from seed %llu)\n", b + 1, blocks, part.episodes,
+                             static_cast<unsigned long long>(part.first_seed));
+              parts.push_back(miso::dist::run_eval_sharded(part, comm));
+            }
+            if (!comm.root()) return parts.back();  // only rank 0 holds the merged blocks and writes them
+            return miso::dist::merge_eval_reports(whole, parts);
+          };
           for (int K : ks) {
             o.K = K;
-            reports.push_back(miso::dist::run_eval_sharded(o, comm));
+            reports.push_back(evaluate(o));
             if (comm.root()) miso::tools::print_eval_table(reports.back(), stdout);
             all.push_back(reports.back().to_json());
           }

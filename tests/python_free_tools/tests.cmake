@@ -22,3 +22,7 @@ miso_add_test(paper_report_test ${CMAKE_CURRENT_LIST_DIR}/paper_report_test.cpp
 target_include_directories(paper_report_test PRIVATE ${CMAKE_SOURCE_DIR}/python_free_tools)
 target_compile_definitions(paper_report_test PRIVATE MISO_BIN="$<TARGET_FILE:miso>" MISO_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 add_dependencies(paper_report_test miso)
+# `miso eval --episode-block`: blocks of episodes merge to the same report (the built binary).
+miso_add_test(eval_episode_block_test ${CMAKE_CURRENT_LIST_DIR}/eval_episode_block_test.cpp)
+target_compile_definitions(eval_episode_block_test PRIVATE MISO_BIN="$<TARGET_FILE:miso>")
+add_dependencies(eval_episode_block_test miso)

@@ -429,7 +429,7 @@ struct Page {
     };
     md << "- **This page:** `" << (o.command.empty() ? "miso paper-report" : o.command) << "` (reads the runs' JSON only). "
        << "**Runs and page:** `" << (scripts.empty() ? "python_free_tools/run_paper_scale_eval.sh" : joined(scripts))
-       << "` (skips runs whose JSON exists; `FORCE=1` reruns them).\n";
+       << "` (skips a run whose JSON exists and was made with the same episodes and model files; `FORCE=1` reruns all).\n";
     md << "- **Commit** of the runs: " << joined(commits) << ". **Machine:** " << joined(cpus) << "; " << joined(threads)
        << ". **Dates (UTC):** " << (dates.empty() ? "unknown" : *dates.begin() + " to " + *dates.rbegin())
        << ". **Sum of the runs' wall times:** " << duration(wall) << " (" << runs << " runs, " << with_info

@@ -26,3 +26,6 @@ add_dependencies(paper_report_test miso)
 miso_add_test(eval_episode_block_test ${CMAKE_CURRENT_LIST_DIR}/eval_episode_block_test.cpp)
 target_compile_definitions(eval_episode_block_test PRIVATE MISO_BIN="$<TARGET_FILE:miso>")
 add_dependencies(eval_episode_block_test miso)
+# python_free_tools/paper_scale/run.sh across two "sessions" (CPU backend, small data): equals an uninterrupted run.
+add_test(NAME paper_scale_pipeline COMMAND ${CMAKE_CURRENT_LIST_DIR}/paper_scale_pipeline_test.sh $<TARGET_FILE:miso> ${CMAKE_SOURCE_DIR})
+set_tests_properties(paper_scale_pipeline PROPERTIES TIMEOUT 600)

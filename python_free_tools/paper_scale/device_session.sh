@@ -11,6 +11,8 @@
 #   TRAIN_MIN=22 bash python_free_tools/paper_scale/device_session.sh start    # datagen, GPU checks, training in the background
 #   bash python_free_tools/paper_scale/device_session.sh wait 570              # progress, up to 570 s
 #   [STOP=1] bash python_free_tools/paper_scale/device_session.sh finish       # (stops and) waits for the training, packs into $OUT
+#   bash python_free_tools/paper_scale/device_session.sh check                 # start's first half: card, datagen, GPU tests
+#   bash python_free_tools/paper_scale/device_session.sh probe                 # samples/s of one job alone vs PARALLEL at once
 # and on the workstation: run.sh unpack <the files fetched>, then run.sh install when every job is done.
 set -u
 cd "$(dirname "$0")/../.."
@@ -28,18 +30,23 @@ progress() {
   done
 }
 
+check() {  # the card, the datasets (regenerated, hash-checked) and the GPU trainer's tests at this commit
+  { nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.sm,clocks.max.sm --format=csv; nproc; date -u +%FT%TZ;
+    echo "commit ${COMMIT:-$(git rev-parse --short HEAD 2>/dev/null || echo unknown)}"; } | tee "$work/logs/card.txt"
+  [ -d paper_carry ] && ls paper_carry/models.tar.part* >/dev/null 2>&1 && bash "$run" unpack paper_carry
+  # The GPU trainer's own tests at this commit (GPU_TESTS: other binaries of devbin/), beside datagen (CPUs only).
+  ( for t in ${GPU_TESTS:-cuda_train_test cuda_loss_test}; do timeout 300 devbin/$t --gtest_brief=1 > "$work/logs/$t.log" 2>&1; echo "$t rc=$?" >> "$work/logs/gpu_tests.txt"; done ) &
+  tests=$!
+  t0=$(date +%s)
+  bash "$run" datagen 2>&1 | tee "$work/logs/datagen.out"
+  echo "datagen: $(($(date +%s) - t0)) s in all"; cat "$work/logs/datagen_times.txt"
+  wait $tests; cat "$work/logs/gpu_tests.txt"; grep -h "tests ran\|FAILED" "$work"/logs/cuda_*_test.log | head
+}
+
 case "${1:-}" in
+  check) check ;;
   start)
-    { nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.sm,clocks.max.sm --format=csv; nproc; date -u +%FT%TZ;
-      echo "commit ${COMMIT:-$(git rev-parse --short HEAD 2>/dev/null || echo unknown)}"; } | tee "$work/logs/card.txt"
-    [ -d paper_carry ] && ls paper_carry/models.tar.part* >/dev/null 2>&1 && bash "$run" unpack paper_carry
-    # The GPU trainer's own tests at this commit, beside datagen (which uses the CPUs only).
-    ( for t in cuda_train_test cuda_loss_test; do timeout 300 devbin/$t --gtest_brief=1 > "$work/logs/$t.log" 2>&1; echo "$t rc=$?" >> "$work/logs/gpu_tests.txt"; done ) &
-    tests=$!
-    t0=$(date +%s)
-    bash "$run" datagen 2>&1 | tee "$work/logs/datagen.out"
-    echo "datagen: $(($(date +%s) - t0)) s in all"; cat "$work/logs/datagen_times.txt"
-    wait $tests; cat "$work/logs/gpu_tests.txt"; grep -h "tests ran\|FAILED" "$work"/logs/cuda_*_test.log | head
+    check
     # Training outlives this command (a new session is not killed when the command returns).
     rm -f "$work/STOP"
     setsid nohup env TRAIN_MIN="${TRAIN_MIN:-20}" PARALLEL="${PARALLEL:-5}" STOP_FILE="$work/STOP" bash "$run" train > "$work/logs/train_jobs.out" 2>&1 < /dev/null &
@@ -57,6 +64,19 @@ case "${1:-}" in
     PACK_MB=${PACK_MB:-56} bash "$run" pack "$OUT"
     tar -czf "$OUT/logs.tar.gz" "$work/logs" python_free_tools/paper_scale/jobs.txt
     ls -la "$OUT"
+    ;;
+  probe)  # GPU throughput of train-jobs, one job alone vs PARALLEL at once (2 epochs each), for planning leases
+    probe=$work/probe; mkdir -p "$probe"
+    : > "$probe/solo.txt"; : > "$probe/many.txt"
+    for t in driving cartpole reacher; do
+      grep -- "--out paper_work/models/$t/miso-wta.safetensors" python_free_tools/paper_scale/jobs.txt |
+        sed "s|paper_work/models/|$probe/solo/|; s/--backend cuda/--epochs 2 --backend cuda/" >> "$probe/solo.txt"
+    done
+    grep -- '^--' python_free_tools/paper_scale/jobs.txt | grep -v ensemble | head -n "${PARALLEL:-8}" |
+      sed "s|paper_work/models/|$probe/many/|; s/--backend cuda/--epochs 2 --backend cuda/" > "$probe/many.txt"
+    "$MISO" train-jobs --jobs "$probe/solo.txt" --parallel 1 --log-dir "$probe/logs_solo" --summary "$work/logs/probe_solo.json" | tail -n 4
+    "$MISO" train-jobs --jobs "$probe/many.txt" --parallel "${PARALLEL:-8}" --log-dir "$probe/logs_many" --summary "$work/logs/probe_many.json" | tail -n 12
+    grep -h "^epoch 2/2" "$probe"/logs_solo/*.log "$probe"/logs_many/*.log | cut -c1-60
     ;;
   *) sed -n '2,16p' "$0"; exit 2 ;;
 esac

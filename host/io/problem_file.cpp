@@ -1,8 +1,10 @@
 // Problem and result JSON (miso/problem_file.hpp).
 #include "miso/problem_file.hpp"
 
+#include <cfloat>
 #include <cmath>
 
+#include "host/io/json_checked.hpp"
 #include "miso/atomic_file.hpp"
 #include "miso/error.hpp"
 #include "miso/task_registry.hpp"
@@ -17,6 +19,9 @@ double number_at(const json& v, const std::string& where) {
   MISO_CHECK(v.is_number(), where, " must be a number (got ", v.type_name(), ")");
   const double d = v.get<double>();
   MISO_CHECK(std::isfinite(d), where, " is not finite");
+  // The engine computes in float32: 1e308 became inf there (predict's candidates, solve's costs).
+  MISO_CHECK(std::fabs(d) <= FLT_MAX, where, " = ", d, " is outside the float32 range (|x| <= ", FLT_MAX,
+             ") that miso computes in");
   return d;
 }
 
@@ -87,7 +92,7 @@ ProblemFile parse_problem_file(const json& doc, const std::string& source) {
     if (p.contains("id")) {
       MISO_CHECK(p["id"].is_number_unsigned() || (p["id"].is_number_integer() && p["id"].get<long long>() >= 0),
                  at, ".id must be a non-negative integer");
-      pb.ids[b] = p["id"].get<std::uint32_t>();
+      pb.ids[b] = static_cast<std::uint32_t>(io::json_integer(p["id"], 0, UINT32_MAX, at + ".id"));  // 2^32 + 32 is not 32
     }
     const bool has = p.contains("candidates");
     MISO_CHECK(has == first_has_cands, at, (has ? " has" : " has no"), " \"candidates\" but problems[0]",
@@ -114,12 +119,8 @@ ProblemFile parse_problem_file(const json& doc, const std::string& source) {
 }
 
 json read_json_file(const std::string& path) {
-  const std::string text = read_file(path);
-  try {
-    return json::parse(text);
-  } catch (const json::parse_error& e) {
-    throw Error(path + ": malformed JSON at byte " + std::to_string(e.byte) + ": " + e.what());
-  }
+  // Strict: a key twice in one object (nlohmann keeps the last) or bytes after a NUL are refused.
+  return io::parse_json_strict(read_file(path), path);
 }
 
 ProblemFile read_problem_file(const std::string& path) { return parse_problem_file(read_json_file(path), path); }

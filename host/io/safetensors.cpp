@@ -11,6 +11,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "host/io/json_checked.hpp"
 #include "miso/error.hpp"
 
 static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "safetensors I/O assumes a little-endian host");
@@ -54,6 +55,7 @@ std::string shape_string(const std::vector<int64_t>& shape) {
 }
 
 int64_t Tensor::numel() const {
+  if (std::find(shape.begin(), shape.end(), 0) != shape.end()) return 0;  // no product of the others (it may not fit)
   int64_t n = 1;
   for (int64_t d : shape) n *= d;
   return n;
@@ -105,6 +107,17 @@ std::vector<double> SafeTensors::as_f64(const std::string& name, const std::vect
   return std::vector<double>(v.begin(), v.end());
 }
 
+// Whether numel(shape) * elem fits int64 (a zero dimension: 0 elements, whatever the others).
+static bool byte_count_fits(const std::vector<int64_t>& shape, size_t elem) {
+  if (std::find(shape.begin(), shape.end(), 0) != shape.end()) return true;
+  uint64_t n = elem;
+  for (int64_t d : shape) {
+    if (n > static_cast<uint64_t>(INT64_MAX) / static_cast<uint64_t>(d)) return false;
+    n *= static_cast<uint64_t>(d);
+  }
+  return true;
+}
+
 SafeTensors parse_safetensors(const std::vector<uint8_t>& file, const std::string& what) {
   using nlohmann::json;
   MISO_CHECK(file.size() >= 8, what, ": not a safetensors file (", file.size(), " bytes, shorter than the 8-byte header length)");
@@ -112,12 +125,9 @@ SafeTensors parse_safetensors(const std::vector<uint8_t>& file, const std::strin
   std::memcpy(&hlen, file.data(), 8);
   MISO_CHECK(hlen <= file.size() - 8, what, ": truncated or corrupt (header length ", hlen, " exceeds the ", file.size() - 8,
              " bytes after it)");
-  json header;
-  try {
-    header = json::parse(file.begin() + 8, file.begin() + 8 + static_cast<std::ptrdiff_t>(hlen));
-  } catch (const std::exception& e) {
-    throw Error(what + ": corrupt safetensors header (JSON: " + e.what() + ")");
-  }
+  // Strict: a tensor or metadata key named twice, or anything behind a NUL byte, is refused.
+  const json header = parse_json_strict(std::string_view(reinterpret_cast<const char*>(file.data()) + 8, hlen),
+                                        what + ": corrupt safetensors header");
   MISO_CHECK(header.is_object(), what, ": corrupt safetensors header (not a JSON object)");
   const size_t data_begin = 8 + hlen, data_size = file.size() - data_begin;
   SafeTensors st;
@@ -142,9 +152,13 @@ SafeTensors parse_safetensors(const std::vector<uint8_t>& file, const std::strin
                "' has unsupported dtype ", v["dtype"].dump());
     MISO_CHECK(v["shape"].is_array(), what, ": tensor '", name, "' shape is not an array");
     for (const auto& d : v["shape"]) {
-      MISO_CHECK(d.is_number_integer() && d.get<int64_t>() >= 0, what, ": tensor '", name, "' has an invalid dimension ", d.dump());
+      MISO_CHECK(d.is_number_integer() && (d.is_number_unsigned() || d.get<int64_t>() >= 0) && d.get<uint64_t>() <= INT64_MAX,
+                 what, ": tensor '", name, "' has an invalid dimension ", d.dump());
       t.shape.push_back(d.get<int64_t>());
     }
+    // 2^32 x 2^32 x 2^32 wraps to 0 in 64 bits and matched an empty byte range.
+    MISO_CHECK(byte_count_fits(t.shape, dtype_size(t.dtype)), what, ": tensor '", name, "' shape ", shape_string(t.shape),
+               " is too large (its byte count does not fit 63 bits)");
     const json& off = v["data_offsets"];
     MISO_CHECK(off.is_array() && off.size() == 2 && off[0].is_number_unsigned() && off[1].is_number_unsigned(), what,
                ": tensor '", name, "' has invalid data_offsets ", off.dump());

@@ -1,7 +1,8 @@
 // Problems as JSON (the `miso solve` / `miso predict` input) and solve results as JSON output.
 // Input: {"task": T, "problems": [{"state": [NX], "goal": [NX] | "reference": [[NX] x (H+1)],
 //          "candidates": [K x H x NU], "warm_start": {"controls": [H x NU], "states": [(H+1) x NX]},
-//          "id": uint}]}. Every field is checked; errors name the field (problems[3].state[2] ...).
+//          "id": uint}]}. Every field is checked; errors name the field (problems[3].state[2] ...). Numbers
+//          must be finite and within float32's range (miso computes in float32); ids fit 32 bits.
 #pragma once
 
 #include <cstdint>
@@ -36,7 +37,8 @@ nlohmann::json problems_to_json(const ProblemBatch<S>& pb);
 template <class S>
 nlohmann::json solve_result_to_json(const ProblemBatch<S>& pb, const SolveResult<S>& r, const SolverOptions& o, Mode mode);
 
-//! Reads a JSON file with a clear error for a missing file or malformed text.
+//! Reads a JSON file with a clear error for a missing file or malformed text. Strict: a key given
+//! twice in one object, or a NUL byte (nlohmann's parser stops there, ignoring what follows), is refused.
 nlohmann::json read_json_file(const std::string& path);
 //! Writes a JSON document atomically (temp file + rename).
 void write_json_file(const std::string& path, const nlohmann::json& doc, int indent = 1);

@@ -106,5 +106,52 @@ TEST(ProblemFile, MissingAndMalformedFiles) {
   }
 }
 
+
+// Issue #16: a problems file is read strictly.
+std::string read_refusal(const std::string& name, const std::string& text) {
+  const std::string path = ::testing::TempDir() + "/" + name;
+  FILE* f = std::fopen(path.c_str(), "wb");
+  std::fwrite(text.data(), 1, text.size(), f);
+  std::fclose(f);
+  try {
+    read_problem_file(path);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "accepted";
+}
+
+TEST(ProblemFile, AKeyGivenTwiceIsRefused) {
+  // nlohmann keeps the last: the state the user wrote first was dropped without a word.
+  const std::string why = read_refusal(
+      "dup.json", R"({"task": "cartpole", "problems": [{"state": [0, 0, 0, 0], "state": [1, 0, 0, 0], "goal": [0, 0, 0, 0]}]})");
+  EXPECT_NE(why.find("\"state\" appears twice"), std::string::npos) << why;
+  EXPECT_NE(why.find("dup.json"), std::string::npos) << why;
+}
+
+TEST(ProblemFile, BytesAfterANulAreRefused) {
+  std::string text = R"({"task": "cartpole", "problems": [{"state": [0, 0, 0, 0], "goal": [0, 0, 0, 0]}]})";
+  text.push_back('\0');
+  text += "this was ignored";
+  const std::string why = read_refusal("nul.json", text);
+  EXPECT_NE(why.find("NUL byte at byte"), std::string::npos) << why;
+}
+
+TEST(ProblemFile, AnIdBeyond32BitsIsRefusedNotTruncated) {
+  json d = cartpole_doc();
+  d["problems"][1]["id"] = 4294967296ull + 32;  // read as 32 before
+  expect_error(d, "problems[1].id");
+}
+
+TEST(ProblemFile, NumbersOutsideFloat32AreRefused) {
+  // The engine computes in float32: 1e308 became inf in `predict` and `solve`.
+  json d = cartpole_doc();
+  d["problems"][1]["state"][2] = -1e308;
+  expect_error(d, "problems[1].state[2]");
+  d = cartpole_doc();
+  d["problems"][0]["goal"][0] = 1e39;
+  expect_error(d, "float32");
+}
+
 }  // namespace
 }  // namespace miso

@@ -129,5 +129,54 @@ TEST(Safetensors, RefusesTruncatedAndCorruptFiles) {
   }
 }
 
+
+// Issue #16: the header is read strictly, and sizes are checked without overflowing.
+std::vector<uint8_t> with_header(std::string h, size_t data) {
+  while ((h.size() + 8) % 8) h.push_back(' ');
+  std::vector<uint8_t> b(8 + h.size() + data, 0);
+  const uint64_t n = h.size();
+  std::memcpy(b.data(), &n, 8);
+  std::memcpy(b.data() + 8, h.data(), h.size());
+  return b;
+}
+
+std::string refusal(const std::vector<uint8_t>& b) {
+  try {
+    parse_safetensors(b, "'t'");
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "accepted";
+}
+
+TEST(Safetensors, RefusesATensorNamedTwice) {
+  // nlohmann keeps the last of two equal keys: the first tensor's entry would silently vanish.
+  const std::string why = refusal(with_header(
+      R"({"x":{"dtype":"F32","shape":[1],"data_offsets":[0,4]},"x":{"dtype":"F32","shape":[1],"data_offsets":[0,4]}})", 4));
+  EXPECT_NE(why.find("\"x\" appears twice"), std::string::npos) << why;
+  const std::string meta = refusal(with_header(R"({"__metadata__":{"a":"1","a":"2"}})", 0));
+  EXPECT_NE(meta.find("\"a\" appears twice"), std::string::npos) << meta;
+}
+
+TEST(Safetensors, RefusesBytesAfterANulInTheHeader) {
+  // nlohmann stops at a NUL byte: whatever follows it in the header was ignored.
+  std::string h = R"({"x":{"dtype":"F32","shape":[1],"data_offsets":[0,4]}})";
+  h.push_back('\0');
+  h += R"(,"y":{"dtype":"F32","shape":[1],"data_offsets":[4,8]})";
+  const std::string why = refusal(with_header(h, 4));
+  EXPECT_NE(why.find("NUL"), std::string::npos) << why;
+}
+
+TEST(Safetensors, RefusesAShapeWhoseElementCountOverflows) {
+  // 2^32 * 2^32 * 2^32 wraps to 0 in 64 bits: it matched an empty byte range.
+  const std::string why = refusal(with_header(
+      R"({"x":{"dtype":"F32","shape":[4294967296,4294967296,4294967296],"data_offsets":[0,0]}})", 0));
+  EXPECT_NE(why.find("'x'"), std::string::npos) << why;
+  EXPECT_NE(why.find("too large"), std::string::npos) << why;
+  // 2^62 elements of 4 bytes: the byte count wraps to 0 as well.
+  const std::string bytes = refusal(with_header(R"({"x":{"dtype":"F32","shape":[4611686018427387904],"data_offsets":[0,0]}})", 0));
+  EXPECT_NE(bytes.find("too large"), std::string::npos) << bytes;
+}
+
 }  // namespace
 }  // namespace miso::io

@@ -72,7 +72,7 @@ void validate_dataset(const Dataset& d) {
              " entries, expected ", d.n);
 }
 
-Dataset load_dataset(const std::string& path) {
+Dataset load_dataset(const std::string& path, std::map<std::string, std::string>* metadata) {
   const SafeTensors st = read_safetensors(path);
   auto meta = [&](const char* key) {
     auto it = st.metadata.find(key);
@@ -82,8 +82,18 @@ Dataset load_dataset(const std::string& path) {
   MISO_CHECK(meta("format") == kFormat, "dataset '", path, "': format is '", meta("format"), "', expected '", kFormat, "'");
   MISO_CHECK(meta("version") == kVersion, "dataset '", path, "': unsupported version '", meta("version"), "'");
   const std::string task = meta("task");
+  MISO_CHECK(st.has("current_state"), "dataset '", path, "': tensor 'current_state' is missing");
   const Tensor& cs = st.get("current_state");
-  MISO_CHECK(cs.shape.size() == 2, "dataset '", path, "': 'current_state' has shape ", shape_string(cs.shape), ", expected [N, nx]");
+  int nx = 0;
+  try {
+    nx = task_shape(task).nx;
+  } catch (const Error& e) {
+    throw Error("dataset '" + path + "': " + e.what());
+  }
+  // The instance count N sizes every field: it is taken from current_state only once its N x nx values
+  // are there ([10^12, 0] holds no bytes and asked for terabytes).
+  MISO_CHECK(cs.shape.size() == 2 && cs.shape[1] == nx, "dataset '", path, "': 'current_state' has shape ",
+             shape_string(cs.shape), ", expected [N, ", nx, "] for task '", task, "'");
   Dataset d = make_dataset(task, cs.shape[0]);
   try {
     for (const auto& f : kFields) d.*f.member = st.f32(f.name, field_shape(d, f));
@@ -98,13 +108,18 @@ Dataset load_dataset(const std::string& path) {
   } catch (const Error& e) {
     throw Error("dataset '" + path + "': " + e.what());
   }
+  if (metadata) *metadata = st.metadata;
   return d;
 }
 
-void save_dataset(const std::string& path, const Dataset& d) {
+void save_dataset(const std::string& path, const Dataset& d, const std::map<std::string, std::string>& extra_metadata) {
   validate_dataset(d);
   SafeTensors st;
-  st.metadata = {{"format", kFormat}, {"version", kVersion}, {"task", d.task}};
+  st.metadata = extra_metadata;
+  for (const auto& [k, v] : std::map<std::string, std::string>{{"format", kFormat}, {"version", kVersion}, {"task", d.task}}) {
+    MISO_CHECK(!extra_metadata.count(k), "save_dataset: extra metadata may not set '", k, "'");
+    st.metadata[k] = v;
+  }
   for (const auto& f : kFields) st.add_f32(f.name, field_shape(d, f), (d.*f.member).data());
   if (!d.episode.empty()) st.add_i64("episode", {d.n}, d.episode.data());
   if (!d.step.empty()) st.add_i64("step", {d.n}, d.step.data());

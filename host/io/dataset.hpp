@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -26,10 +27,12 @@ struct Dataset {
 Dataset make_dataset(const std::string& task, int64_t n);
 //! Throws miso::Error naming the field when a size is wrong or a value is not finite.
 void validate_dataset(const Dataset& d);
-//! Reads and validates a dataset file (format, version, task, every field's dtype and shape).
-Dataset load_dataset(const std::string& path);
-//! Validates, then writes atomically.
-void save_dataset(const std::string& path, const Dataset& d);
+//! Reads and validates a dataset file (format, version, task, every field's dtype and shape; the
+//! instance count only once current_state's values are there). metadata, unless nullptr, receives
+//! the file's string metadata (datagen's checkpoint keeps its options there).
+Dataset load_dataset(const std::string& path, std::map<std::string, std::string>* metadata = nullptr);
+//! Validates, then writes atomically, with extra_metadata beside the format keys.
+void save_dataset(const std::string& path, const Dataset& d, const std::map<std::string, std::string>& extra_metadata = {});
 //! Appends `more` to `into` (same task; episode/step kept only if both have them). For shard merging.
 void append_dataset(Dataset& into, const Dataset& more);
 Dataset concatenate_datasets(const std::vector<Dataset>& parts);

@@ -6,6 +6,7 @@
 
 #include <cmath>
 
+#include "common/bounded.hpp"
 #include "host/io/safetensors.hpp"
 #include "miso/error.hpp"
 
@@ -82,6 +83,23 @@ TEST(Dataset, RefusesInconsistentFiles) {
   st.metadata.erase("format");
   write_safetensors(p, st);
   EXPECT_THROW(load_dataset(p), Error);
+}
+
+
+// Issue #16: the instance count comes from current_state's shape, which must be [N, nx] with its N x nx
+// values present: [10^12, 0] holds no bytes, yet was taken as 10^12 instances and allocated.
+TEST(Dataset, TheInstanceCountIsCheckedAgainstTheBytesPresentBeforeAllocating) {
+  const Dataset ok = sample(2, 0.f);
+  SafeTensors st;
+  st.metadata = {{"format", "miso-dataset"}, {"version", "1"}, {"task", "cartpole"}};
+  st.add_f32("current_state", {1000000000000, 0}, nullptr);
+  st.add_f32("reference", {2, 10, 4}, ok.reference.data());
+  const std::string p = tmp_path("huge_n.safetensors");
+  write_safetensors(p, st);
+  const std::string what = test::run_with_memory_cap([&] { load_dataset(p); });
+  EXPECT_EQ(what.rfind("error: ", 0), 0u) << what;
+  EXPECT_NE(what.find("current_state"), std::string::npos) << what;
+  EXPECT_NE(what.find("[1000000000000, 0]"), std::string::npos) << what;
 }
 
 }  // namespace

@@ -2,9 +2,12 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstring>
 #include <fstream>
+#include <nlohmann/json.hpp>
 
+#include "common/bounded.hpp"
 #include "common/fixtures.hpp"
 #include "host/io/safetensors.hpp"
 #include "host/nn/model_file.hpp"
@@ -164,6 +167,111 @@ TEST(ModelFile, RefusesWrongNamesShapesDtypesAndTruncation) {
     std::ofstream(p, std::ios::binary).write(reinterpret_cast<const char*>(corrupt.data()), static_cast<std::streamsize>(corrupt.size()));
     EXPECT_THROW(load_model(p), Error);
   }
+}
+
+
+// Issue #16: content checks at load.
+
+// load_model's error for st, run in a child capped at 1 GB of address space ("returned" if it loads).
+std::string load_refusal(const io::SafeTensors& st, const std::string& name) {
+  const std::string p = tmp_path(name + ".safetensors");
+  io::write_safetensors(p, st);
+  return test::run_with_memory_cap([&] { load_model(p); });
+}
+
+// good with the "miso" metadata JSON changed by edit.
+io::SafeTensors with_meta(const io::SafeTensors& good, const std::function<void(nlohmann::json&)>& edit) {
+  io::SafeTensors st = good;
+  nlohmann::json j = nlohmann::json::parse(st.metadata["miso"]);
+  edit(j);
+  st.metadata["miso"] = j.dump();
+  return st;
+}
+
+void expect_error_naming(const std::string& what, const std::string& needle) {
+  EXPECT_EQ(what.rfind("error: ", 0), 0u) << what;
+  EXPECT_NE(what.find(needle), std::string::npos) << "expected '" << needle << "' in: " << what;
+}
+
+TEST(ModelFile, SizesInTheMetadataAreCheckedAgainstTheTensorsPresentBeforeAllocating) {
+  io::SafeTensors good;
+  model_to_safetensors(sample_model(ModelKind::Transformer), good);  // 2 layers, width 16: ~17 KB
+  EXPECT_EQ(load_refusal(good, "sizes_ok"), "returned");
+  expect_error_naming(load_refusal(with_meta(good, [](auto& j) { j["config"]["n_layer"] = 2147483647; }), "layers"), "n_layer");
+  expect_error_naming(load_refusal(with_meta(good, [](auto& j) { j["config"]["n_embd"] = 8192; }), "width"), "n_embd");
+  expect_error_naming(load_refusal(with_meta(good, [](auto& j) { j["config"]["n_embd"] = 1 << 30; }), "width2"), "n_embd");
+  expect_error_naming(load_refusal(with_meta(good, [](auto& j) { j["config"]["K"] = 1 << 28; j["K"] = 1 << 28; }), "K"), "K");
+  io::SafeTensors ens;
+  model_to_safetensors(sample_model(ModelKind::Ensemble), ens);
+  EXPECT_EQ(load_refusal(ens, "ens_ok"), "returned");
+  expect_error_naming(load_refusal(with_meta(ens, [](auto& j) { j["members"] = 100000000; j["K"] = 100000000; }), "members"),
+                      "members");
+  // A reference state_dict (flat string metadata) is held to the same.
+  io::SafeTensors flat = good;
+  flat.metadata.erase("miso");
+  EXPECT_EQ(load_refusal(flat, "flat_ok"), "returned");
+  flat.metadata["n_layer"] = "2147483647";
+  expect_error_naming(load_refusal(flat, "flat_layers"), "n_layer");
+}
+
+TEST(ModelFile, IntegersInTheMetadataAreReadWholeNotTruncated) {
+  io::SafeTensors good;
+  model_to_safetensors(sample_model(ModelKind::Transformer), good);
+  // 2^32 + 2 read as 2 (the real layer count) with get<int>().
+  expect_error_naming(load_refusal(with_meta(good, [](auto& j) { j["config"]["n_layer"] = 4294967298ull; }), "trunc"), "n_layer");
+  expect_error_naming(load_refusal(with_meta(good, [](auto& j) { j["config"]["n_head"] = 2.5; }), "float"), "n_head");
+  expect_error_naming(load_refusal(with_meta(good, [](auto& j) { j["version"] = 4294967297ull; }), "version"), "version");
+  io::SafeTensors flat = good;
+  flat.metadata.erase("miso");
+  flat.metadata["n_layer"] = "4294967298";  // std::stoi threw std::out_of_range, not a miso::Error
+  expect_error_naming(load_refusal(flat, "flat_trunc"), "n_layer");
+  flat.metadata["n_layer"] = "2 layers";  // std::stoi read 2
+  expect_error_naming(load_refusal(flat, "flat_text"), "n_layer");
+}
+
+TEST(ModelFile, NonFiniteWeightsAreRefusedNamingTheTensor) {
+  io::SafeTensors good;
+  model_to_safetensors(sample_model(ModelKind::Transformer), good);
+  for (const float bad : {std::nanf(""), INFINITY, -INFINITY}) {
+    io::SafeTensors st = good;
+    for (auto& t : st.tensors)
+      if (t.name == "transformer.h.1.attn.c_proj.weight") std::memcpy(t.bytes.data() + 4 * 7, &bad, 4);
+    expect_error_naming(load_refusal(st, "nan"), "transformer.h.1.attn.c_proj.weight");
+  }
+}
+
+TEST(ModelFile, ScalersMustFitTheTaskWithPositiveScales) {
+  io::SafeTensors good;
+  model_to_safetensors(sample_model(ModelKind::Transformer), good);
+  // cart-pole: nx 4, nu 1. predict read past a 3-long reference scaler.
+  expect_error_naming(load_refusal(with_meta(good, [](auto& j) {
+                        j["scalers"]["reference"] = {{"mean", {0, 0, 0}}, {"scale", {1, 1, 1}}};
+                      }), "short"), "reference");
+  expect_error_naming(load_refusal(with_meta(good, [](auto& j) {
+                        j["scalers"]["input_trajectory"] = {{"mean", {0, 0}}, {"scale", {1, 1}}};
+                      }), "long"), "input_trajectory");
+  expect_error_naming(load_refusal(with_meta(good, [](auto& j) {
+                        j["scalers"]["warm_start_state_trajectory"] = {{"mean", {0, 0, 0, 0}}, {"scale", {1, 0, 1, 1}}};
+                      }), "zero"), "warm_start_state_trajectory");
+  expect_error_naming(load_refusal(with_meta(good, [](auto& j) {
+                        j["scalers"]["input_trajectory"] = {{"mean", {0}}, {"scale", {-2}}};
+                      }), "negative"), "input_trajectory");
+  // A non-finite mean is written as null (nlohmann's dump of NaN and inf).
+  Model inf = sample_model(ModelKind::Transformer);
+  inf.scalers.current_state = {{0, INFINITY, 0, 0}, {1, 1, 1, 1}};
+  io::SafeTensors st;
+  model_to_safetensors(inf, st);
+  expect_error_naming(load_refusal(st, "inf"), "scaler 'current_state' mean[1]");
+}
+
+TEST(ModelFile, AMetadataKeyGivenTwiceIsRefused) {
+  io::SafeTensors st;
+  model_to_safetensors(sample_model(ModelKind::Transformer), st);
+  std::string& j = st.metadata["miso"];
+  const auto pos = j.find("\"n_layer\":2");
+  ASSERT_NE(pos, std::string::npos);
+  j.insert(pos, "\"n_layer\":1,");  // nlohmann kept the last, silently
+  expect_error_naming(load_refusal(st, "dup"), "\"n_layer\" appears twice");
 }
 
 }  // namespace

@@ -62,7 +62,9 @@ Model make_model(const std::string& task, const TransformerConfig& config, Model
 
 //! Loads a miso model file, or a plain reference state_dict file whose metadata carries the
 //! architecture (task, K, n_layer, n_head, n_embd, src_dim, src_len, out_dim as strings). Checks
-//! every tensor name, shape and dtype; refuses missing, extra, truncated or inconsistent content.
+//! every tensor name, shape and dtype; refuses missing, extra, truncated or inconsistent content,
+//! sizes the tensors present do not back (checked before allocating), non-finite weights, and
+//! scalers that do not fit the task or have a scale <= 0.
 Model load_model(const std::string& path);
 //! Writes atomically (temp file + rename).
 void save_model(const std::string& path, const Model& model);

@@ -2,12 +2,15 @@
 #include "miso/datagen.hpp"
 
 #include <algorithm>
+#include <climits>
 #include <cstdio>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <sys/stat.h>
 
 #include "host/io/dataset.hpp"
+#include "host/io/json_checked.hpp"
+#include "miso/atomic_file.hpp"
 #include "miso/error.hpp"
 #include "miso/problem_file.hpp"
 #include "miso/progress.hpp"
@@ -110,24 +113,45 @@ bool run_datagen(const DatagenOptions& o, DatagenReport* report_out) {
 static bool run_datagen_chunks(const DatagenOptions& o, DatagenReport& report) {
   const TaskShape sh = task_shape(o.task);
   MISO_CHECK(o.seed_end > o.seed_begin, "datagen: the seed range [", o.seed_begin, ", ", o.seed_end, ") is empty");
+  // The dataset's episode column is int64: seeds from 2^63 on would be stored negative.
+  MISO_CHECK(o.seed_end <= kMaxDatagenSeedEnd, "datagen: the seed range [", o.seed_begin, ", ", o.seed_end,
+             ") goes past 2^63 = ", kMaxDatagenSeedEnd, " (episode seeds are stored as int64)");
   MISO_CHECK(!o.out.empty(), "datagen: no output path");
-  MISO_CHECK(o.chunk_episodes >= 1, "datagen: chunk_episodes must be >= 1");
+  MISO_CHECK(o.chunk_episodes >= 1, "datagen: chunk_episodes must be >= 1 (got ", o.chunk_episodes, ")");
+  MISO_CHECK(o.steps >= 0, "datagen: steps must be >= 0 (0: the task's episode length; got ", o.steps, ")");
   validate(o.online, sh.nx, sh.nu);
   validate(o.oracle, sh.nx, sh.nu);
   MISO_CHECK(o.online.wall_ms == 0 && o.oracle.wall_ms == 0,
              "datagen needs iteration budgets, not wall-clock ones, so that a rerun reproduces the data");
   const int steps = o.steps > 0 ? o.steps : default_episode_steps(o.task);
+  MISO_CHECK(static_cast<int64_t>(o.chunk_episodes) * steps <= INT_MAX, "datagen: a chunk of ", o.chunk_episodes, " episodes x ",
+             steps, " steps is more instances than one batch holds (", INT_MAX, ")");
+  // The checkpoint is one file: the dataset so far, with the options it was made with in its metadata
+  // (written atomically together). Older runs kept the options in a sidecar OUT.partial.json.
   const std::string partial = o.out + ".partial", sidecar = o.out + ".partial.json";
   const nlohmann::json config = config_json(o, steps);
+  const char* kConfigKey = "miso_datagen";
 
   io::Dataset done = io::make_dataset(o.task, 0);
   std::uint64_t next = o.seed_begin;
   if (file_exists(partial)) {
-    MISO_CHECK(file_exists(sidecar), "datagen: ", partial, " exists without ", sidecar, "; delete both to start over");
-    MISO_CHECK(read_json_file(sidecar) == config, "datagen: ", partial,
+    std::map<std::string, std::string> meta;
+    try {
+      done = io::load_dataset(partial, &meta);
+    } catch (const Error& e) {
+      throw Error(std::string(e.what()) + " (the checkpoint of an interrupted datagen: delete it to start over)");
+    }
+    nlohmann::json made_with;
+    if (meta.count(kConfigKey)) {
+      made_with = io::parse_json_strict(meta.at(kConfigKey), "datagen: " + partial + " metadata '" + std::string(kConfigKey) + "'");
+    } else {
+      MISO_CHECK(file_exists(sidecar), "datagen: ", partial, " records no options and has no ", sidecar,
+                 " beside it; delete it to start over");
+      made_with = read_json_file(sidecar);
+    }
+    MISO_CHECK(made_with == config, "datagen: ", partial,
                " was made with other options (task, seeds, steps or budgets); rerun with the same options or delete it");
-    done = io::load_dataset(partial);
-    MISO_CHECK(done.n % steps == 0, "datagen: ", partial, " holds a partial episode; delete it to start over");
+    MISO_CHECK(done.task == o.task && done.n % steps == 0, "datagen: ", partial, " holds a partial episode; delete it to start over");
     next = o.seed_begin + static_cast<std::uint64_t>(done.n / steps);
     if (o.progress) std::fprintf(stderr, "datagen: resuming %s at episode seed %llu (%lld instances kept)\n",
                                  o.out.c_str(), static_cast<unsigned long long>(next), static_cast<long long>(done.n));
@@ -136,21 +160,24 @@ static bool run_datagen_chunks(const DatagenOptions& o, DatagenReport& report) {
   progress.tick(static_cast<long long>(next - o.seed_begin));
   int chunks = 0;
   while (next < o.seed_end) {
-    const std::uint64_t stop = std::min<std::uint64_t>(o.seed_end, next + o.chunk_episodes);
+    // Not next + chunk, which wraps around near 2^64.
+    const std::uint64_t per_chunk = static_cast<std::uint64_t>(o.chunk_episodes);
+    const std::uint64_t stop = o.seed_end - next > per_chunk ? next + per_chunk : o.seed_end;
     io::Dataset chunk = generate_chunk(o, next, stop, steps, report);
     if (done.n == 0) done = std::move(chunk);  // an empty dataset has no episode column to keep
     else io::append_dataset(done, chunk);
     progress.tick(static_cast<long long>(stop - next));
     next = stop;
-    if (next < o.seed_end) {  // checkpoint: the dataset first, so a stale sidecar never hides rows
-      io::save_dataset(partial, done);
-      write_json_file(sidecar, config);
+    if (next < o.seed_end) {  // checkpoint: rows and options in one atomic write
+      io::save_dataset(partial, done, {{kConfigKey, config.dump()}});
       if (o.stop_after_chunks > 0 && ++chunks >= o.stop_after_chunks) return false;
     }
   }
   io::save_dataset(o.out, done);
   std::remove(partial.c_str());
-  std::remove(sidecar.c_str());
+  std::remove(sidecar.c_str());  // an older run's
+  remove_orphan_temp_files(partial);  // killed checkpoint writes this run did not redo
+  remove_orphan_temp_files(sidecar);
   return true;
 }
 

@@ -2,7 +2,8 @@
 // online optimizer and logs every step's problem and warm start; pass 2 re-solves each logged
 // instance with the oracle optimizer from the same warm start. The result is a dataset file
 // (host/io/dataset.hpp). Work goes in chunks of episodes; after each chunk the partial dataset is
-// saved atomically, so an interrupted run resumes from its last chunk with nothing lost or repeated.
+// saved atomically with the options it was made with (one file, OUT.partial), so an interrupted run
+// resumes from its last chunk with nothing lost or repeated.
 #pragma once
 
 #include <cstdint>
@@ -18,11 +19,14 @@ struct DatagenOptions {
   int steps = 0;                               //!< per episode; 0: default_episode_steps(task)
   SolverOptions online;                        //!< pass 1 (closed loop)
   SolverOptions oracle;                        //!< pass 2 (relabelling)
-  std::string out;                             //!< dataset path; OUT.partial(.json) while running
+  std::string out;                             //!< dataset path; the checkpoint OUT.partial while running
   int chunk_episodes = 16;                     //!< episodes between checkpoints
   int stop_after_chunks = 0;                   //!< > 0: stop (as if interrupted) after this many chunks
   bool progress = true;
 };
+
+//! Episode seeds end at most here (the dataset stores them as int64).
+constexpr std::uint64_t kMaxDatagenSeedEnd = std::uint64_t(1) << 63;
 
 //! Paper defaults for a task: its optimizer at the online and oracle presets.
 DatagenOptions default_datagen_options(const std::string& task);

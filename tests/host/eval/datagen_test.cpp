@@ -2,8 +2,13 @@
 // merge to the whole, and mismatched resumes or overlapping shards are refused.
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <cstdio>
 #include <cstring>
+#include <fstream>
 
 #include "host/io/dataset.hpp"
 #include "miso/datagen.hpp"
@@ -121,6 +126,56 @@ TEST(DatagenErrors, ResumeWithOtherOptionsIsRefused) {
   auto timed = small("cartpole", tmp("timed"), 0, 2);
   timed.online.wall_ms = 5;
   EXPECT_THROW(run_datagen(timed), Error);
+}
+
+
+// Issue #16: the checkpoint is one file that the rerun can always resume from.
+bool exists(const std::string& p) {
+  struct stat st;
+  return ::stat(p.c_str(), &st) == 0;
+}
+
+TEST(DatagenResume, KilledBetweenThePartialFileAndItsSidecarTheRerunResumes) {
+  const auto whole = small("cartpole", tmp("pair_whole"), 0, 5);
+  ASSERT_TRUE(run_datagen(whole));
+  auto cut = small("cartpole", tmp("pair_cut"), 0, 5);
+  cut.stop_after_chunks = 1;
+  ASSERT_FALSE(run_datagen(cut));
+  ASSERT_TRUE(exists(cut.out + ".partial"));
+  std::remove((cut.out + ".partial.json").c_str());  // killed before the sidecar was written
+  cut.stop_after_chunks = 0;
+  ASSERT_TRUE(run_datagen(cut));  // refused before: "... exists without ....partial.json; delete both to start over"
+  expect_same(io::load_dataset(whole.out), io::load_dataset(cut.out));
+  EXPECT_FALSE(exists(cut.out + ".partial"));
+  EXPECT_FALSE(exists(cut.out + ".partial.json"));
+}
+
+TEST(DatagenResume, ThePartialFileStillRefusesOtherOptionsWithoutItsSidecar) {
+  auto o = small("cartpole", tmp("pair_opts"), 0, 6);
+  o.stop_after_chunks = 1;
+  ASSERT_FALSE(run_datagen(o));
+  std::remove((o.out + ".partial.json").c_str());
+  auto other = o;
+  other.oracle.boxddp.iterations = 4;
+  other.stop_after_chunks = 0;
+  try {
+    run_datagen(other);
+    ADD_FAILURE() << "resumed a partial file made with other options";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("was made with other options"), std::string::npos) << e.what();
+  }
+}
+
+TEST(DatagenResume, TempFilesOfAKilledRunAreRemovedByTheNextRun) {
+  const auto o = small("cartpole", tmp("orphans"), 0, 2);  // one chunk: the rerun never writes the partial file
+  const pid_t pid = ::fork();
+  if (pid == 0) ::_exit(0);
+  int status = 0;
+  ::waitpid(pid, &status, 0);  // pid is now a dead process's
+  const std::string orphans[] = {o.out + ".tmp." + std::to_string(pid), o.out + ".partial.tmp." + std::to_string(pid)};
+  for (const auto& f : orphans) std::ofstream(f) << "a killed run's bytes";
+  ASSERT_TRUE(run_datagen(o));
+  for (const auto& f : orphans) EXPECT_FALSE(exists(f)) << f << " was left behind";
 }
 
 }  // namespace

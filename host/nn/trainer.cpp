@@ -3,9 +3,11 @@
 
 #include <algorithm>
 #include <chrono>
+#include <climits>
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include "host/io/json_checked.hpp"
 #include "host/io/safetensors.hpp"
 #include "host/nn/adamw.hpp"
 #include "host/nn/model_file.hpp"
@@ -204,11 +206,12 @@ TrainResult train_model(const io::Dataset& data, const TrainOptions& o) {
   json history = json::array();
   const json opts = options_json(o, static_cast<int64_t>(train_idx.size()), n_val);
 
-  if (!o.resume.empty()) {
+  if (!o.resume.empty()) try {
     const io::SafeTensors ck = io::read_safetensors(o.resume);
     auto it = ck.metadata.find("miso_train");
     MISO_CHECK(it != ck.metadata.end(), "resume: '", o.resume, "' is not a miso training checkpoint");
-    const json st = json::parse(it->second);
+    const std::string where = "resume: checkpoint '" + o.resume + "'";
+    const json st = io::parse_json_strict(it->second, where + " metadata 'miso_train'");
     const json saved = st.at("options");
     for (const char* k : {"batch", "lr", "weight_decay", "clip", "seed", "val_fraction", "val_every", "members", "n_train", "n_val"})
       MISO_CHECK(saved.at(k) == opts.at(k), "resume: checkpoint option '", k, "' = ", saved.at(k).dump(), " differs from ", opts.at(k).dump());
@@ -219,20 +222,35 @@ TrainResult train_model(const io::Dataset& data, const TrainOptions& o) {
     model.members = ckm.members;
     model.scalers = ckm.scalers;
     best = model_from_safetensors(prefixed(ck, "best."), "checkpoint '" + o.resume + "' (best)");
+    // Integers whole and in range (get<int>() read 2^32 + 2 epochs as 2); AdamW moments finite, v >= 0.
+    MISO_CHECK(st.at("steps").is_array() && st.at("steps").size() == static_cast<size_t>(M), where, ": 'steps' must list ", M,
+               " step counts");
     for (int m = 0; m < M; ++m) {
       const std::string mp = member_prefix(model, m);
-      adam[m].step = st.at("steps").at(m).get<int64_t>();
+      adam[m].step = io::json_integer(st.at("steps").at(m), 0, INT64_MAX, where + ": steps[" + std::to_string(m) + "]");
       for (const auto& p : specs) {
-        const auto mv = ck.f32("optim.m." + mp + p.name, p.shape), vv = ck.f32("optim.v." + mp + p.name, p.shape);
+        const std::string mn = "optim.m." + mp + p.name, vn = "optim.v." + mp + p.name;
+        const auto mv = ck.f32(mn, p.shape), vv = ck.f32(vn, p.shape);
+        for (size_t k = 0; k < mv.size(); ++k) {
+          MISO_CHECK(std::isfinite(mv[k]), where, ": tensor '", mn, "' holds a non-finite value (", mv[k], ") at index ", k);
+          MISO_CHECK(std::isfinite(vv[k]) && vv[k] >= 0, where, ": tensor '", vn, "' holds ", vv[k], " at index ", k,
+                     " (a second moment must be finite and >= 0)");
+        }
         std::copy(mv.begin(), mv.end(), adam[m].m.begin() + p.offset);
         std::copy(vv.begin(), vv.end(), adam[m].v.begin() + p.offset);
       }
     }
-    start_epoch = st.at("epochs_done").get<int>();
-    best_score = st.at("best_score").is_null() ? INFINITY : st.at("best_score").get<double>();
-    best_epoch = st.at("best_epoch").get<int>();
-    history = st.at("history");
+    start_epoch = static_cast<int>(io::json_integer(st, "epochs_done", 0, INT_MAX, where + ": epochs_done"));
     MISO_CHECK(start_epoch <= o.epochs, "resume: the checkpoint has ", start_epoch, " epochs, more than the requested ", o.epochs);
+    const json& score = st.at("best_score");
+    MISO_CHECK(score.is_null() || (score.is_number() && std::isfinite(score.get<double>())), where,
+               ": best_score must be a finite number or null (got ", score.dump(), ")");
+    best_score = score.is_null() ? INFINITY : score.get<double>();
+    best_epoch = static_cast<int>(io::json_integer(st, "best_epoch", 0, start_epoch, where + ": best_epoch"));
+    history = st.at("history");
+    MISO_CHECK(history.is_array(), where, ": history must be an array");
+  } catch (const json::exception& e) {  // a field missing or of the wrong type
+    throw Error("resume: checkpoint '" + o.resume + "': invalid training metadata (" + e.what() + ")");
   }
 
   std::vector<float> feats(static_cast<size_t>(data.n) * o.config.src_len * o.config.src_dim);
@@ -246,6 +264,8 @@ TrainResult train_model(const io::Dataset& data, const TrainOptions& o) {
     j["history"] = history;
     return j.dump();
   };
+  // The epoch of the checkpoint file at o.checkpoint that this call knows to be good (-1: none).
+  int checkpoint_epoch = !o.resume.empty() && o.resume == o.checkpoint ? start_epoch : -1;
   auto save_checkpoint = [&](int epochs_done) {
     if (o.checkpoint.empty()) return;
     io::SafeTensors ck;
@@ -267,6 +287,7 @@ TrainResult train_model(const io::Dataset& data, const TrainOptions& o) {
                                      {"best_score", std::isfinite(best_score) ? json(best_score) : json(nullptr)},
                                      {"best_epoch", best_epoch}, {"history", history}}.dump();
     io::write_safetensors(o.checkpoint, ck);
+    checkpoint_epoch = epochs_done;
   };
 
   TrainResult result;
@@ -324,6 +345,11 @@ TrainResult train_model(const io::Dataset& data, const TrainOptions& o) {
       rep.validated = true;
       rep.val = engine->validate(val_idx);
       const double score = o.weights.state != 0 ? rep.val.state : rep.val.total;
+      // Stop before this epoch writes anything: the last checkpoint stays the last good one.
+      MISO_CHECK(std::isfinite(rep.val.total) && std::isfinite(score), "train: the validation loss became non-finite (total ",
+                 rep.val.total, ", state ", rep.val.state, ") at epoch ", e + 1, "; stopped",
+                 checkpoint_epoch >= 0 ? "; the checkpoint '" + o.checkpoint + "' of epoch " + std::to_string(checkpoint_epoch) + " is kept"
+                 : o.checkpoint.empty() ? std::string() : "; no checkpoint was written");
       if (score < best_score) {
         best_score = score;
         best_epoch = e + 1;

@@ -1,6 +1,8 @@
 // add_solver_flags / make_solver_options (solver_cli.hpp).
 #include "solver_cli.hpp"
 
+#include <cmath>
+
 #include "miso/error.hpp"
 #include "miso/task_registry.hpp"
 
@@ -25,14 +27,29 @@ SolverOptions make_solver_options(const SolverFlags& f, const std::string& task)
   if (f.preset == "online") o = online_preset(task, opt);
   else if (f.preset == "oracle") o = oracle_preset(task, opt);
   else throw Error("unknown --preset '" + f.preset + "' (expected online or oracle)");
-  if (f.iters != -1) {
-    MISO_CHECK(f.iters >= 1, "--iters must be >= 1 (got ", f.iters, ")");
-    o.boxddp.iterations = o.ilqr.iterations = o.mppi.updates = f.iters;
+  if (f.iters) {
+    MISO_CHECK(*f.iters >= 1, "--iters must be >= 1 (got ", *f.iters, ")");
+    o.boxddp.iterations = o.ilqr.iterations = o.mppi.updates = *f.iters;
   }
-  if (f.linesearch != -1) o.boxddp.max_linesearch_iter = f.linesearch;
-  if (f.samples != -1) o.mppi.samples = f.samples;
-  if (!f.noise_sigma.empty()) o.mppi.noise_sigma = f.noise_sigma;
-  if (f.lambda != -1) o.mppi.lambda = f.lambda;
+  if (f.linesearch) {
+    MISO_CHECK(*f.linesearch >= 1, "--linesearch must be >= 1 (got ", *f.linesearch, ")");
+    o.boxddp.max_linesearch_iter = *f.linesearch;
+  }
+  if (f.samples) {
+    MISO_CHECK(*f.samples >= 1, "--samples must be >= 1 (got ", *f.samples, ")");
+    o.mppi.samples = *f.samples;
+  }
+  if (!f.noise_sigma.empty()) {
+    MISO_CHECK(static_cast<int>(f.noise_sigma.size()) == sh.nu, "--noise-sigma needs one value per control dimension (", sh.nu,
+               " for ", task, "), got ", f.noise_sigma.size());
+    for (double s : f.noise_sigma) MISO_CHECK(std::isfinite(s) && s >= 0, "--noise-sigma values must be finite and >= 0 (got ", s, ")");
+    o.mppi.noise_sigma = f.noise_sigma;
+  }
+  if (f.lambda) {
+    MISO_CHECK(std::isfinite(*f.lambda) && *f.lambda > 0, "--lambda must be a positive number (got ", *f.lambda, ")");
+    o.mppi.lambda = *f.lambda;
+  }
+  MISO_CHECK(std::isfinite(f.budget_ms) && f.budget_ms >= 0, "--budget-ms must be >= 0 (got ", f.budget_ms, ")");
   o.mppi.seed = f.seed;
   o.wall_ms = f.budget_ms;
   validate(o, sh.nx, sh.nu);

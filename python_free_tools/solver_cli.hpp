@@ -3,6 +3,7 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -10,12 +11,15 @@
 
 namespace miso::tools {
 
+//! Unset (std::nullopt, or an empty --noise-sigma) keeps the preset's value; a given value is
+//! range-checked by make_solver_options, naming the flag.
 struct SolverFlags {
   std::string optimizer;          // empty: the task's default optimizer
   std::string preset = "online";  // online | oracle
-  int iters = -1, linesearch = -1, samples = -1;
+  std::optional<int> iters, linesearch, samples;
   std::vector<double> noise_sigma;
-  double lambda = -1, budget_ms = 0;
+  std::optional<double> lambda;
+  double budget_ms = 0;
   unsigned long long seed = 0;
 };
 

@@ -38,7 +38,8 @@ int run_tool(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    const int rc = app.exit(e);  // prints the message (help and version: exit 0)
+    return rc == 0 ? 0 : 2;      // bad flags exit 2 like every other bad input (CLI11's codes were 105, 106, 114, ...)
   }
   try {
     return action ? action() : 0;

@@ -3,9 +3,11 @@
 // blocks into --out (host/dist/datagen_dist.hpp): the same file as one process writes.
 #include <cstdio>
 #include <iostream>
+#include <optional>
 
 #include "command_registry.hpp"
 #include "host/dist/datagen_dist.hpp"
+#include "host/io/json_checked.hpp"
 #include "miso/datagen.hpp"
 #include "miso/error.hpp"
 #include "solver_cli.hpp"
@@ -14,26 +16,22 @@ namespace {
 
 struct DatagenFlags {
   std::string task, out, seed_range;
-  int episodes = 0, steps = 0, chunk = 16;
+  std::optional<int> episodes, steps;  // steps unset: the task's episode length
+  int chunk = 16;
   std::vector<std::string> shards;
   std::string merge_out;
 };
 
-// "A:B" -> [A, B)
+// "A:B" -> [A, B): digits only (std::stoull read "-1" as 2^64 - 1), B <= 2^63 (the dataset stores
+// episode seeds as int64; near 2^64 the chunk arithmetic also wrapped around and never ended).
 void parse_seed_range(const std::string& s, std::uint64_t* a, std::uint64_t* b) {
   const auto colon = s.find(':');
   MISO_CHECK(colon != std::string::npos, "--seed-range must be A:B (got '", s, "')");
-  try {
-    size_t used = 0;
-    *a = std::stoull(s.substr(0, colon), &used);
-    MISO_CHECK(used == colon, "--seed-range start is not a number: '", s, "'");
-    const std::string rest = s.substr(colon + 1);
-    *b = std::stoull(rest, &used);
-    MISO_CHECK(used == rest.size(), "--seed-range end is not a number: '", s, "'");
-  } catch (const std::logic_error&) {
-    throw miso::Error("--seed-range must be A:B with non-negative integers (got '" + s + "')");
-  }
+  *a = miso::io::parse_unsigned(s.substr(0, colon), "--seed-range start");
+  *b = miso::io::parse_unsigned(s.substr(colon + 1), "--seed-range end");
   MISO_CHECK(*b > *a, "--seed-range ", s, " is empty (need A < B)");
+  MISO_CHECK(*b <= miso::kMaxDatagenSeedEnd, "--seed-range ", s, " goes past 2^63 = ", miso::kMaxDatagenSeedEnd,
+             " (episode seeds are stored as int64)");
 }
 
 MISO_COMMAND(
@@ -47,9 +45,9 @@ MISO_COMMAND(
       sub.add_option("--task", f->task, ::miso::tools::task_option_help());
       sub.add_option("--episodes", f->episodes, "episodes with seeds 0..N-1 (or use --seed-range)");
       sub.add_option("--seed-range", f->seed_range, "episode seeds A:B, i.e. A..B-1 (shards use disjoint ranges)");
-      sub.add_option("--steps", f->steps, "steps per episode (0: the task's episode length)");
+      sub.add_option("--steps", f->steps, "steps per episode (default: the task's episode length)");
       sub.add_option("--chunk", f->chunk, "episodes between checkpoints")->capture_default_str();
-      sub.add_option("--out", f->out, "output dataset (.safetensors); OUT.partial* while running");
+      sub.add_option("--out", f->out, "output dataset (.safetensors); its checkpoint OUT.partial while running");
       CLI::App* merge = sub.add_subcommand("merge", "Concatenate dataset shards (same task, disjoint seeds)");
       merge->add_option("--out", f->merge_out, "merged dataset")->required();
       merge->add_option("shards", f->shards, "shard files")->required();
@@ -64,14 +62,17 @@ MISO_COMMAND(
         MISO_CHECK(!f->task.empty(), "datagen: --task is required");
         MISO_CHECK(!f->out.empty(), "datagen: --out is required");
         miso::DatagenOptions o = miso::default_datagen_options(f->task);
-        MISO_CHECK(f->seed_range.empty() != (f->episodes == 0), "datagen: give exactly one of --episodes and --seed-range");
+        MISO_CHECK(f->seed_range.empty() == f->episodes.has_value(), "datagen: give exactly one of --episodes and --seed-range");
         if (!f->seed_range.empty()) parse_seed_range(f->seed_range, &o.seed_begin, &o.seed_end);
         else {
-          MISO_CHECK(f->episodes > 0, "--episodes must be > 0");
+          MISO_CHECK(*f->episodes > 0, "--episodes must be > 0 (got ", *f->episodes, ")");
           o.seed_begin = 0;
-          o.seed_end = static_cast<std::uint64_t>(f->episodes);
+          o.seed_end = static_cast<std::uint64_t>(*f->episodes);
         }
-        o.steps = f->steps;
+        MISO_CHECK(!f->steps || *f->steps >= 1, "--steps must be >= 1 (got ", f->steps.value_or(0),
+                   "; leave it out for the task's episode length)");
+        MISO_CHECK(f->chunk >= 1, "--chunk must be >= 1 (got ", f->chunk, ")");
+        o.steps = f->steps.value_or(0);  // DatagenOptions: 0 is the task's
         o.chunk_episodes = f->chunk;
         o.out = f->out;
         return miso::dist::run_ranked(comm, [&] {

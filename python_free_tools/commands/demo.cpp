@@ -141,6 +141,8 @@ MISO_COMMAND("demo",
                sub.add_option("--episodes", f->episodes, "test episodes (150 steps each)")->capture_default_str();
                sub.add_option("--K", f->K, "candidates")->capture_default_str();
                return [f]() {
+                 MISO_CHECK(f->episodes >= 1, "--episodes must be >= 1 (got ", f->episodes, ")");
+                 MISO_CHECK(f->K >= 1, "--K must be >= 1 (got ", f->K, ")");
                  const std::string models = f->models.empty() ? ::miso::tools::bundled_models_dir() : f->models;
                  ::mkdir(f->out_dir.c_str(), 0755);
                  miso::EvalOptions o;

@@ -2,8 +2,10 @@
 // a table on stdout, JSON, and SVG pictures (argmin heatmap; cost vs K with --K-sweep). Under mpirun
 // each rank evaluates one contiguous block of the episodes and rank 0 merges and writes everything
 // (host/dist/eval_dist.hpp): the same JSON as one process.
+#include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <optional>
 
 #include "bundled_models.hpp"
 #include "command_registry.hpp"
@@ -52,13 +54,27 @@ namespace {
 
 struct EvalFlags {
   std::string task, setting = "one-off", mode = "single", methods = "warm-start,miso-wta,miso-wta-star", models, json, svg;
-  int K = 32, episodes = 20, steps = 0, episode_block = 0;
+  std::string plant;  // --plant: empty is the task's own
+  int K = 32, episodes = 20, episode_block = 0;
+  std::optional<int> steps;               // unset: the task's episode length
   std::vector<int> k_sweep;
   unsigned long long first_seed = 1000000;
   double sigma = 0.01;
-  double violation_beta = -1;
+  std::optional<double> violation_beta;   // unset: the task's
   miso::tools::SolverFlags solver;
 };
+
+// Every flag's range, in one place, before anything runs.
+void check_eval_flags(const EvalFlags& f) {
+  MISO_CHECK(f.K >= 1, "--K must be >= 1 (got ", f.K, ")");
+  for (int k : f.k_sweep) MISO_CHECK(k >= 1, "--K-sweep values must be >= 1 (got ", k, ")");
+  MISO_CHECK(f.episodes >= 1, "--episodes must be >= 1 (got ", f.episodes, ")");
+  MISO_CHECK(!f.steps || *f.steps >= 1, "--steps must be >= 1 (got ", f.steps.value_or(0), "; leave it out for the task's episode length)");
+  MISO_CHECK(f.episode_block >= 0, "--episode-block must be >= 0 (got ", f.episode_block, "; 0: one block)");
+  MISO_CHECK(std::isfinite(f.sigma) && f.sigma >= 0, "--perturb-sigma must be a finite number >= 0 (got ", f.sigma, ")");
+  MISO_CHECK(!f.violation_beta || (std::isfinite(*f.violation_beta) && *f.violation_beta >= 0),
+             "--violation-beta must be a finite number >= 0 (got ", f.violation_beta.value_or(0), "; leave it out for the task's)");
+}
 
 std::vector<std::string> split(const std::string& s) {
   std::vector<std::string> out;
@@ -91,7 +107,7 @@ MISO_COMMAND(
       sub.add_option("--models", f->models, "model directory (<dir>/<task>/<method>[-K<K>].safetensors); default: the bundled models");
       sub.add_option("--episodes", f->episodes, "test episodes")->capture_default_str();
       sub.add_option("--seed,--episode-seed", f->first_seed, "seed of the first test episode (training data uses lower seeds)")->capture_default_str();
-      sub.add_option("--steps", f->steps, "steps per episode (0: the task's default)");
+      sub.add_option("--steps", f->steps, "steps per episode (default: the task's episode length)");
       sub.add_option("--episode-block", f->episode_block,
                      "evaluate the episodes in consecutive blocks of about N (one-off: whole groups of 4 episodes, where "
                      "a block's instances sit in the batch as in one block, so the merged report is the same) and merge "
@@ -102,27 +118,30 @@ MISO_COMMAND(
                      "default: the task's (0 = argmin J)");
       sub.add_option("--perturb-sigma", f->sigma, "std of the perturbation baselines' noise")->capture_default_str();
       sub.add_option("--json", f->json, "write the report here");
+      sub.add_option("--plant", f->plant, "the closed loop's plant (sequential episodes, and the episodes one-off instances are logged from): model (the task's own, default) or another the task has (reacher: mujoco, MuJoCo itself, where miso is built with it)");
       sub.add_option("--svg", f->svg, "write pictures here (argmin heatmap; with --K-sweep the cost-vs-K chart, heatmap beside)");
       miso::tools::add_solver_flags(sub, f->solver, "--noise-seed");
       return [f]() {
+        check_eval_flags(*f);
         const miso::dist::Communicator& comm = miso::dist::Communicator::world();
         return miso::dist::run_ranked(comm, [&] {
           miso::EvalOptions o;
           o.task = f->task;
+          o.plant = f->plant;
           o.setting = miso::parse_setting(f->setting);
           o.mode = miso::parse_mode(f->mode);
           o.methods = split(f->methods);
           o.models_dir = f->models.empty() ? ::miso::tools::bundled_models_dir() : f->models;
           o.episodes = f->episodes;
           o.first_seed = f->first_seed;
-          o.steps = f->steps;
+          o.steps = f->steps.value_or(0);                   // EvalOptions: 0 is the task's
           o.perturb_sigma = f->sigma;
-          o.violation_beta = f->violation_beta;
+          o.violation_beta = f->violation_beta.value_or(-1);  // EvalOptions: < 0 is the task's
           o.seed = f->solver.seed;
           o.online = miso::tools::make_solver_options(f->solver, f->task);
           auto oracle_flags = f->solver;
           oracle_flags.preset = "oracle";
-          oracle_flags.iters = oracle_flags.linesearch = oracle_flags.samples = -1;
+          oracle_flags.iters = oracle_flags.linesearch = oracle_flags.samples = std::nullopt;
           o.oracle = miso::tools::make_solver_options(oracle_flags, f->task);
           std::vector<int> ks = f->k_sweep.empty() ? std::vector<int>{f->K} : f->k_sweep;
           nlohmann::json all = nlohmann::json::array();

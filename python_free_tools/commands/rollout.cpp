@@ -1,8 +1,10 @@
 // `miso rollout`: sequential (closed-loop) episodes with the warm start, mean +- SE of the per-step J.
 #include <cstdio>
 #include <iostream>
+#include <optional>
 
 #include "command_registry.hpp"
+#include "miso/error.hpp"
 #include "miso/problem_file.hpp"
 #include "miso/sequential.hpp"
 #include "solver_cli.hpp"
@@ -11,7 +13,9 @@ namespace {
 
 struct RolloutFlags {
   std::string task, json;
-  int episodes = 100, steps = 0;
+  std::string plant;  // --plant: empty is the task's own
+  int episodes = 100;
+  std::optional<int> steps;  // unset: the task's episode length
   unsigned long long first_seed = 0;
   miso::tools::SolverFlags solver;
 };
@@ -24,15 +28,20 @@ MISO_COMMAND("rollout",
                sub.add_option("--task", f->task, ::miso::tools::task_option_help())->required();
                sub.add_option("--episodes", f->episodes, "number of episodes")->capture_default_str();
                sub.add_option("--seed,--episode-seed", f->first_seed, "seed of the first episode (episode e: seed + e)")->capture_default_str();
-               sub.add_option("--steps", f->steps, "steps per episode (0: the task's episode length)");
+               sub.add_option("--steps", f->steps, "steps per episode (default: the task's episode length)");
                sub.add_option("--json", f->json, "write per-episode results here");
+               sub.add_option("--plant", f->plant, "the closed loop's plant: model (the task's own, default) or another the task has (reacher: mujoco, MuJoCo itself, where miso is built with it)");
                miso::tools::add_solver_flags(sub, f->solver, "--noise-seed");
                return [f]() {
+                 MISO_CHECK(f->episodes >= 1, "--episodes must be >= 1 (got ", f->episodes, ")");
+                 MISO_CHECK(!f->steps || *f->steps >= 1, "--steps must be >= 1 (got ", f->steps.value_or(0),
+                            "; leave it out for the task's episode length)");
                  miso::SequentialOptions o;
                  o.task = f->task;
+                 o.plant = f->plant;
                  o.episodes = f->episodes;
                  o.first_seed = f->first_seed;
-                 o.steps = f->steps;
+                 o.steps = f->steps.value_or(0);  // SequentialOptions: 0 is the task's
                  o.solver = miso::tools::make_solver_options(f->solver, f->task);
                  o.progress = true;
                  const auto s = miso::run_sequential(o);

@@ -2,6 +2,7 @@
 #include <iostream>
 
 #include "command_registry.hpp"
+#include "miso/error.hpp"
 #include "miso/problem_file.hpp"
 #include "miso/sampling.hpp"
 
@@ -21,6 +22,7 @@ MISO_COMMAND("sample-problems", "Write N sampled problems of a task as a `miso s
                sub.add_option("--seed", f->seed, "seed of the first problem")->capture_default_str();
                sub.add_option("--out", f->out, "output JSON")->required();
                return [f]() {
+                 MISO_CHECK(f->count >= 1, "--count must be >= 1 (got ", f->count, ")");
                  const auto pb = miso::sample_problems<double>(f->task, f->count, f->seed);
                  miso::write_json_file(f->out, miso::problems_to_json(pb));
                  std::cout << "wrote " << f->count << " " << f->task << " problems to " << f->out << "\n";

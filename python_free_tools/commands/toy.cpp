@@ -36,6 +36,7 @@ std::function<int()> setup_toy(CLI::App& sub) {
                return [f]() {
                  using namespace miso::nn;
                  MISO_CHECK(!f->seeds.empty(), "--seeds: give at least one seed");
+                 MISO_CHECK(f->epochs >= 1, "--epochs must be >= 1 (got ", f->epochs, ")");
                  if (!f->data_out.empty()) miso::io::save_dataset(f->data_out, toy_dataset());
                  nlohmann::json variants = nlohmann::json::object(), per_seed = nlohmann::json::object();
                  std::printf("%-9s %5s  %-22s  %s\n", "variant", "seed", "final states x_H", "optima: -1.5, 2");

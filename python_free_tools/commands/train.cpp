@@ -5,6 +5,7 @@
 // takes the same AdamW step; rank 0 alone prints and writes files. The flags and their translation
 // into TrainOptions are train_flags.hpp's, shared with `miso train-jobs`.
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 
 #include "command_registry.hpp"
@@ -33,9 +34,16 @@ MISO_COMMAND(
         const miso::dist::Communicator& comm = miso::dist::Communicator::world();
         return miso::dist::run_ranked(comm, [&] {
           using namespace miso::nn;
+          TrainOptions o = miso::tools::train_options_from(*f);  // every flag checked before anything is read or trained
+          // A folder that is not there would fail the first checkpoint, or the final --out after all epochs.
+          for (const std::string& p : {f->out, o.checkpoint}) {
+            const std::filesystem::path dir = std::filesystem::path(p).parent_path();
+            std::error_code ec;
+            MISO_CHECK(dir.empty() || std::filesystem::is_directory(dir, ec), "cannot write '", p, "': the folder '", dir.string(),
+                       "' does not exist");
+          }
           const miso::io::Dataset data = miso::io::load_dataset(f->data);
           MISO_CHECK(data.task == f->task, "--task ", f->task, " does not match the dataset's task '", data.task, "'");
-          TrainOptions o = miso::tools::train_options_from(*f);
           std::unique_ptr<miso::dist::GradientAllReduce> grad_sum;
           if (comm.size() > 1) {
             MISO_CHECK(f->allreduce == "mpi" || f->allreduce == "nccl", "--allreduce must be mpi or nccl (got '", f->allreduce, "')");

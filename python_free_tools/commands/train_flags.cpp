@@ -26,7 +26,7 @@ void add_train_flags(CLI::App& sub, TrainFlags& f) {
   sub.add_option("--out", f.out, "model file to write once training completes (safetensors)")->required();
   sub.add_option("--K", f.K, "outputs per step (candidates)")->capture_default_str();
   sub.add_option("--loss", f.loss, "none | pd | wta | mix")->capture_default_str();
-  sub.add_option("--ensemble", f.ensemble, "train an ensemble of this many single-output models instead (loss none)");
+  sub.add_option("--ensemble", f.ensemble, "train an ensemble of this many (>= 1) single-output models instead (loss none)");
   sub.add_option("--state-weight", f.state_weight, "state-loss weight (default: the task's TaskTraits::loss_state, reference.md §3)");
   sub.add_option("--ctrl-weight", f.ctrl_weight, "control-loss weight (default: the task's TaskTraits::loss_ctrl)");
   sub.add_option("--pd-weight", f.pd_weight, "pairwise-distance weight for pd / mix (default: the task's TaskTraits::loss_pd)");
@@ -44,7 +44,7 @@ void add_train_flags(CLI::App& sub, TrainFlags& f) {
   sub.add_option("--dropout", f.dropout, "dropout (default 0.1; the toy: 0)");
   sub.add_option("--checkpoint", f.checkpoint, "checkpoint file (default OUT.ckpt.safetensors)");
   sub.add_option("--resume", f.resume, "continue from this checkpoint");
-  sub.add_option("--stop-after-epochs", f.stop_after, "stop after this many epochs of this call, as if interrupted (for tests)");
+  sub.add_option("--stop-after-epochs", f.stop_after, "stop after this many (>= 0) epochs of this call, as if interrupted (for tests)");
   sub.add_option("--time-limit-min", f.time_limit_min,
                  "stop before this many minutes have passed: after the last epoch that fits, write a checkpoint and exit 3 "
                  "(--resume continues it to the result of an uninterrupted run); 0: no limit")
@@ -59,36 +59,50 @@ void add_train_flags(CLI::App& sub, TrainFlags& f) {
 
 nn::TrainOptions train_options_from(const TrainFlags& f) {
   using namespace nn;
+  auto finite = [](double v) { return std::isfinite(v); };
   MISO_CHECK(f.epochs >= 1, "--epochs must be >= 1 (got ", f.epochs, ")");
   MISO_CHECK(f.batch >= 1, "--batch must be >= 1 (got ", f.batch, ")");
   MISO_CHECK(f.val_every >= 1, "--val-every must be >= 1 (got ", f.val_every, ")");
   MISO_CHECK(f.K >= 1, "--K must be >= 1 (got ", f.K, ")");
-  MISO_CHECK(f.ensemble >= 0, "--ensemble must be >= 0 (got ", f.ensemble, ")");
-  MISO_CHECK(std::isnan(f.lr) || (std::isfinite(f.lr) && f.lr > 0), "--lr must be a positive number (got ", f.lr, ")");
-  MISO_CHECK(std::isfinite(f.clip) && f.clip > 0, "--clip must be a positive number (got ", f.clip, ")");
-  MISO_CHECK(std::isfinite(f.weight_decay) && f.weight_decay >= 0, "--weight-decay must be >= 0 (got ", f.weight_decay, ")");
-  MISO_CHECK(std::isfinite(f.time_limit_min) && f.time_limit_min >= 0, "--time-limit-min must be >= 0 (got ", f.time_limit_min, ")");
+  MISO_CHECK(!f.ensemble || *f.ensemble >= 1, "--ensemble must be >= 1 members (got ", f.ensemble.value_or(0), ")");
+  MISO_CHECK(!f.lr || (finite(*f.lr) && *f.lr > 0), "--lr must be a positive number (got ", f.lr.value_or(0), ")");
+  MISO_CHECK(finite(f.clip) && f.clip > 0, "--clip must be a positive number (got ", f.clip, ")");
+  MISO_CHECK(finite(f.weight_decay) && f.weight_decay >= 0, "--weight-decay must be >= 0 (got ", f.weight_decay, ")");
+  MISO_CHECK(finite(f.time_limit_min) && f.time_limit_min >= 0, "--time-limit-min must be >= 0 (got ", f.time_limit_min, ")");
+  MISO_CHECK(finite(f.val_fraction) && f.val_fraction >= 0 && f.val_fraction < 1, "--val-fraction must be in [0, 1) (got ",
+             f.val_fraction, ")");
+  MISO_CHECK(!f.stop_after || *f.stop_after >= 0, "--stop-after-epochs must be >= 0 (got ", f.stop_after.value_or(0), ")");
+  MISO_CHECK(!f.layers || *f.layers >= 0, "--layers must be >= 0 (got ", f.layers.value_or(0), ")");
+  MISO_CHECK(!f.heads || *f.heads >= 1, "--heads must be >= 1 (got ", f.heads.value_or(0), ")");
+  MISO_CHECK(!f.width || *f.width >= 1, "--width must be >= 1 (got ", f.width.value_or(0), ")");
+  MISO_CHECK(!f.dropout || (finite(*f.dropout) && *f.dropout >= 0 && *f.dropout < 1), "--dropout must be in [0, 1) (got ",
+             f.dropout.value_or(0), ")");
+  for (const auto& [flag, v] : {std::pair<const char*, const std::optional<double>&>{"--state-weight", f.state_weight},
+                                {"--ctrl-weight", f.ctrl_weight}, {"--pd-weight", f.pd_weight}})
+    MISO_CHECK(!v || (finite(*v) && *v >= 0), flag, " must be a finite number >= 0 (got ", v.value_or(0), ")");
   TrainOptions o;
   o.task = f.task;
   o.backend = parse_backend(f.backend);
   o.loss = parse_loss_kind(f.loss);
-  if (f.ensemble > 0) {
+  if (f.ensemble) {
     MISO_CHECK(o.loss == LossKind::None, "--ensemble trains single-output models with --loss none");
     o.kind = ModelKind::Ensemble;
-    o.members = f.ensemble;
+    o.members = *f.ensemble;
   }
-  o.config = default_config(f.task, f.ensemble > 0 ? 1 : f.K);
-  if (f.layers >= 0) o.config.n_layer = f.layers;
-  if (f.heads > 0) o.config.n_head = f.heads;
-  if (f.width > 0) o.config.n_embd = f.width;
-  if (!std::isnan(f.dropout)) o.config.dropout = f.dropout;
+  o.config = default_config(f.task, f.ensemble ? 1 : f.K);
+  if (f.layers) o.config.n_layer = *f.layers;
+  if (f.heads) o.config.n_head = *f.heads;
+  if (f.width) o.config.n_embd = *f.width;
+  if (f.dropout) o.config.dropout = *f.dropout;
+  MISO_CHECK(o.config.n_embd % o.config.n_head == 0, "--width ", o.config.n_embd, " must be divisible by --heads ",
+             o.config.n_head);
   o.weights = default_loss_weights(f.task, o.loss);
-  if (!std::isnan(f.state_weight)) o.weights.state = f.state_weight;
-  if (!std::isnan(f.ctrl_weight)) o.weights.ctrl = f.ctrl_weight;
-  if (!std::isnan(f.pd_weight)) o.weights.pd = f.pd_weight;
+  if (f.state_weight) o.weights.state = *f.state_weight;
+  if (f.ctrl_weight) o.weights.ctrl = *f.ctrl_weight;
+  if (f.pd_weight) o.weights.pd = *f.pd_weight;
   o.epochs = f.epochs;
   o.batch = f.batch;
-  o.lr = std::isnan(f.lr) ? default_learning_rate(f.task) : f.lr;
+  o.lr = f.lr ? *f.lr : default_learning_rate(f.task);
   o.weight_decay = f.weight_decay;
   o.clip = f.clip;
   o.seed = f.seed;
@@ -97,7 +111,7 @@ nn::TrainOptions train_options_from(const TrainFlags& f) {
   o.standardize = !find_task(f.task).traits.toy_network;  // §10: the toy trains unstandardized
   o.checkpoint = f.checkpoint.empty() ? default_checkpoint(f.out) : f.checkpoint;
   o.resume = f.resume;
-  o.stop_after_epochs = f.stop_after;
+  o.stop_after_epochs = f.stop_after ? *f.stop_after : -1;  // TrainOptions: < 0 runs to the end
   o.time_limit_s = 60.0 * f.time_limit_min;
   return o;
 }

@@ -1,6 +1,6 @@
 # Tests of the `miso` tool, run as the built binary.
 miso_add_test(cli_test ${CMAKE_CURRENT_LIST_DIR}/cli_test.cpp)
-target_compile_definitions(cli_test PRIVATE MISO_BIN="$<TARGET_FILE:miso>")
+target_compile_definitions(cli_test PRIVATE MISO_BIN="$<TARGET_FILE:miso>" MISO_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 add_dependencies(cli_test miso)
 # The report library behind `miso bench-report`, compiled into its test.
 miso_add_test(bench_report_test ${CMAKE_CURRENT_LIST_DIR}/bench_report_test.cpp

@@ -74,7 +74,7 @@ void parse_job(Job& j, const std::string& where) {
     throw miso::Error(where + ": " + e.what());
   }
   MISO_CHECK(j.flags.resume.empty(), where, ": give no --resume (a job resumes from its own checkpoint when it exists)");
-  MISO_CHECK(j.flags.stop_after < 0 && j.flags.time_limit_min == 0, where,
+  MISO_CHECK(!j.flags.stop_after && j.flags.time_limit_min == 0, where,
              ": --stop-after-epochs and --time-limit-min belong to train-jobs' own --time-limit-min");
 }
 

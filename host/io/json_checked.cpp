@@ -40,6 +40,9 @@ json parse_json_strict(std::string_view text, const std::string& what) {
     throw Error(what + ": malformed JSON: the key \"" + d.key + "\" appears twice in one object");
   } catch (const json::parse_error& e) {
     throw Error(what + ": malformed JSON at byte " + std::to_string(e.byte) + ": " + e.what());
+  } catch (const json::exception& e) {
+    // The parser's other errors: a number past the double range ("1e999") is out_of_range.406.
+    throw Error(what + ": malformed JSON: " + e.what());
   }
 }
 

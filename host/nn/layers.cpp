@@ -1,8 +1,19 @@
 // Reference implementations of the Transformer's layers; see layers.hpp.
 // Threading is ours, not Eigen's: Eigen's own GEMM threading (which starts a team for products as
 // small as 40 x 64 x 192 and costs milliseconds on a loaded 2-core machine) is off in this file, and
-// large products are split by rows of the output across the OpenMP team, each part a serial Eigen
-// product. The split depends only on the sizes and the team size, so results are reproducible.
+// large products are split by rows of the output across the OpenMP team. The split depends only on
+// the sizes and the team size, so results are reproducible.
+//
+// The forward is batch-invariant: a row's outputs are the same bits whatever the batch size, the
+// row's position in the batch, the thread that computes it or the address of its data. Eigen's
+// products and reductions are not (its GEMM takes other kernels for remainder rows and tiny sizes,
+// a matrix-vector product for one row, and its vectorized row reductions and exp peel scalar
+// elements up to an aligned address), so the forward's products are our own packet kernel,
+// invariant_gemm (the linear layers, q k^T and attention times v): it sums each output element over
+// the inner index in increasing order, acc = pmadd(a_k, b_k, acc) from 0, in one SIMD lane, with no
+// scalar remainder path (the columns are padded to whole packets); softmax takes exp of every
+// element in packets and sums in index order.
+// The backward keeps Eigen's products (it need not be invariant: a training step sums over the batch).
 #define EIGEN_DONT_PARALLELIZE
 #include "host/nn/layers.hpp"
 
@@ -11,6 +22,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "kernels/common/dropout.hpp"
 
@@ -43,19 +55,117 @@ void apply_grad(Dst&& dst, const Src& src, GradientMode mode) {
   if (mode == GradientMode::Overwrite) dst = src;
   else if (mode == GradientMode::Accumulate) dst += src;
 }
+
+// ---- Batch-invariant products -------------------------------------------------------------------
+template <class S> using Packet = typename Eigen::internal::packet_traits<S>::type;
+template <class S> constexpr int kPacket = Eigen::internal::unpacket_traits<Packet<S>>::size;
+template <class S> int padded(int n) { return (n + kPacket<S> - 1) / kPacket<S> * kPacket<S>; }
+
+// MR rows x NB packets of C = A B: A (MR, depth) with row stride lda, B (depth, NB packets) with row
+// stride ldb (whole packets, padded); c (MR, NB packets) with row stride ldc receives the sums.
+template <class S, int MR, int NB>
+void gemm_tile(const S* a, int64_t lda, const S* b, int64_t ldb, int depth, S* c, int64_t ldc) {
+  using P = Packet<S>;
+  constexpr int PS = kPacket<S>;
+  P acc[MR][NB];
+  for (int r = 0; r < MR; ++r)
+    for (int j = 0; j < NB; ++j) acc[r][j] = Eigen::internal::pset1<P>(S(0));
+  for (int k = 0; k < depth; ++k) {
+    P w[NB];
+    for (int j = 0; j < NB; ++j) w[j] = Eigen::internal::ploadu<P>(b + k * ldb + j * PS);
+    for (int r = 0; r < MR; ++r) {
+      const P x = Eigen::internal::pset1<P>(a[r * lda + k]);
+      for (int j = 0; j < NB; ++j) acc[r][j] = Eigen::internal::pmadd(x, w[j], acc[r][j]);
+    }
+  }
+  for (int r = 0; r < MR; ++r)
+    for (int j = 0; j < NB; ++j) Eigen::internal::pstoreu(c + r * ldc + j * PS, acc[r][j]);
+}
+
+// The last np < NB packets of a row block (np = NB - 1, ..., 1), then all of them for MR rows.
+template <class S, int MR, int NB>
+void gemm_packets(int np, const S* a, int64_t lda, const S* b, int64_t ldb, int depth, S* c, int64_t ldc) {
+  if constexpr (NB > 0) {
+    if (np == NB) gemm_tile<S, MR, NB>(a, lda, b, ldb, depth, c, ldc);
+    else gemm_packets<S, MR, NB - 1>(np, a, lda, b, ldb, depth, c, ldc);
+  }
+}
+constexpr int kTileRows = 3, kTilePackets = 4;  // 12 accumulators (fastest here of the shapes tried)
+template <class S, int MR>
+void gemm_rows(const S* a, int64_t lda, const S* b, int64_t ldb, int depth, int cols_padded, S* c, int64_t ldc) {
+  constexpr int PS = kPacket<S>, NB = kTilePackets;
+  int j = 0;
+  for (; j + NB * PS <= cols_padded; j += NB * PS) gemm_tile<S, MR, NB>(a, lda, b + j, ldb, depth, c + j, ldc);
+  gemm_packets<S, MR, NB - 1>((cols_padded - j) / PS, a, lda, b + j, ldb, depth, c + j, ldc);
+}
+// The last m < kTileRows rows.
+template <class S, int MR>
+void gemm_last_rows(int m, const S* a, int64_t lda, const S* b, int64_t ldb, int depth, int cols_padded, S* c, int64_t ldc) {
+  if constexpr (MR > 0) {
+    if (m == MR) gemm_rows<S, MR>(a, lda, b, ldb, depth, cols_padded, c, ldc);
+    else gemm_last_rows<S, MR - 1>(m, a, lda, b, ldb, depth, cols_padded, c, ldc);
+  }
+}
+
+// C (rows, padded(cols)) = A (rows, depth) B (depth, padded(cols)); B and C padded to whole packets.
+// Every element of C is the same sequence of lane operations whatever `rows` and wherever its row is.
+template <class S>
+void invariant_gemm(const S* a, int64_t lda, const S* b, int64_t ldb, int depth, int cols, S* c, int64_t ldc, int64_t rows) {
+  constexpr int MR = kTileRows;
+  const int cp = padded<S>(cols);
+  int64_t r = 0;
+  for (; r + MR <= rows; r += MR) gemm_rows<S, MR>(a + r * lda, lda, b, ldb, depth, cp, c + r * ldc, ldc);
+  gemm_last_rows<S, MR - 1>(static_cast<int>(rows - r), a + r * lda, lda, b, ldb, depth, cp, c + r * ldc, ldc);
+}
+
+// w (OC, IC) -> wt (IC, padded(OC)), zero in the padding: PS x PS blocks through packet transposes
+// (the forward repacks every weight on every call, which costs about a tenth of a B = 1 forward
+// element by element), the edges element by element.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wignored-attributes"  // PacketBlock<__m128>: the vector type's attributes, as inside Eigen
+template <class S>
+std::vector<S> pack_transposed(const S* w, int OC, int IC) {
+  using P = Packet<S>;
+  constexpr int PS = kPacket<S>;
+  const int ocp = padded<S>(OC), ob = OC / PS * PS, kb = IC / PS * PS;
+  std::vector<S> wt(static_cast<size_t>(IC) * ocp, S(0));
+  for (int o = 0; o < ob; o += PS)
+    for (int k = 0; k < kb; k += PS) {
+      Eigen::internal::PacketBlock<P, PS> blk;
+      for (int i = 0; i < PS; ++i) blk.packet[i] = Eigen::internal::ploadu<P>(w + static_cast<size_t>(o + i) * IC + k);
+      Eigen::internal::ptranspose(blk);
+      for (int i = 0; i < PS; ++i) Eigen::internal::pstoreu(wt.data() + static_cast<size_t>(k + i) * ocp + o, blk.packet[i]);
+    }
+  for (int o = 0; o < OC; ++o)
+    for (int k = o < ob ? kb : 0; k < IC; ++k) wt[static_cast<size_t>(k) * ocp + o] = w[static_cast<size_t>(o) * IC + k];
+  return wt;
+}
+#pragma GCC diagnostic pop
+
 }  // namespace
 
 template <class S>
 void linear_forward(S* out, const S* inp, const S* w, const S* b, int N, int IC, int OC) {
+  if (N <= 0) return;
+  const std::vector<S> wt = pack_transposed(w, OC, IC);
+  const int ocp = padded<S>(OC);
   const int nt = team_size(N, double(N) * IC * OC);
 #pragma omp parallel num_threads(nt) if (nt > 1)
   {
     int64_t r0, r1;
     split(N, omp_get_thread_num(), omp_get_num_threads(), &r0, &r1);
-    if (r1 > r0) {
-      Map<S> Y(out + r0 * OC, r1 - r0, OC);
-      Y.noalias() = CMap<S>(inp + r0 * IC, r1 - r0, IC) * CMap<S>(w, OC, IC).transpose();
-      if (b) Y.rowwise() += CVecMap<S>(b, OC).transpose();
+    // Blocks of rows through a padded buffer (out has OC columns, the kernel writes whole packets).
+    constexpr int64_t kRows = 64;
+    std::vector<S> buf(static_cast<size_t>(std::min<int64_t>(kRows, std::max<int64_t>(r1 - r0, 0))) * ocp);
+    for (int64_t q = r0; q < r1; q += kRows) {
+      const int64_t n = std::min(kRows, r1 - q);
+      invariant_gemm(inp + q * IC, IC, wt.data(), ocp, IC, OC, buf.data(), ocp, n);
+      for (int64_t i = 0; i < n; ++i) {
+        S* y = out + (q + i) * OC;
+        const S* acc = buf.data() + i * ocp;
+        if (b) for (int o = 0; o < OC; ++o) y[o] = acc[o] + b[o];
+        else std::copy(acc, acc + OC, y);
+      }
     }
   }
 }
@@ -159,24 +269,53 @@ void gelu_backward(S* dinp, const S* inp, const S* dout, int64_t n) {
 
 template <class S>
 void attention_forward(S* out, S* att, const S* qkv, const S* att_mask, int B, int T, int C, int NH) {
-  const int hd = C / NH;
+  using P = Packet<S>;
+  constexpr int PS = kPacket<S>;
+  const int hd = C / NH, Tp = padded<S>(T), hdp = padded<S>(hd);
   const S scale = S(1) / std::sqrt(S(hd));
-#pragma omp parallel for schedule(static) if (B * NH > 1 && double(B) * T * T * C > 1e6)
-  for (int bh = 0; bh < B * NH; ++bh) {
-    const int b = bh / NH, h = bh % NH;
-    const S* base = qkv + static_cast<int64_t>(b) * T * 3 * C;
-    CSMap<S> Q(base + h * hd, T, hd, Stride(3 * C)), K(base + C + h * hd, T, hd, Stride(3 * C)),
-        V(base + 2 * C + h * hd, T, hd, Stride(3 * C));
-    Map<S> P(att + static_cast<int64_t>(bh) * T * T, T, T);
-    P.noalias() = (Q * K.transpose()) * scale;
-    for (int i = 0; i < T; ++i) {
-      const S mx = P.row(i).maxCoeff();
-      P.row(i) = (P.row(i).array() - mx).exp();
-      P.row(i) /= P.row(i).sum();
+#pragma omp parallel if (B * NH > 1 && double(B) * T * T * C > 1e6)
+  {
+    // Per thread: K^T (hd, Tp), V (T, hdp), scores (T, Tp), masked probabilities (T, Tp), y (T, hdp),
+    // padded to whole packets.
+    std::vector<S> kt(static_cast<size_t>(hd) * Tp, S(0)), v(static_cast<size_t>(T) * hdp, S(0)),
+        sc(static_cast<size_t>(T) * Tp, S(0)), pm(static_cast<size_t>(T) * Tp, S(0)), y(static_cast<size_t>(T) * hdp);
+#pragma omp for schedule(static)
+    for (int bh = 0; bh < B * NH; ++bh) {
+      const int b = bh / NH, h = bh % NH;
+      const S* base = qkv + static_cast<int64_t>(b) * T * 3 * C;
+      const S* Q = base + h * hd;
+      for (int j = 0; j < T; ++j) {
+        const S* kj = base + static_cast<int64_t>(j) * 3 * C + C + h * hd;
+        for (int d = 0; d < hd; ++d) kt[static_cast<size_t>(d) * Tp + j] = kj[d];
+        std::copy(kj + C, kj + C + hd, v.data() + static_cast<size_t>(j) * hdp);
+      }
+      // scores = (Q K^T) * scale, then softmax by rows: exp in packets over the whole padded row
+      // (the padding's values are never read), max and sum in index order.
+      invariant_gemm(Q, 3 * C, kt.data(), Tp, hd, T, sc.data(), Tp, T);
+      S* Prow0 = att + static_cast<int64_t>(bh) * T * T;
+      for (int i = 0; i < T; ++i) {
+        S* s = sc.data() + static_cast<size_t>(i) * Tp;
+        for (int j = 0; j < T; ++j) s[j] *= scale;
+        S mx = s[0];
+        for (int j = 1; j < T; ++j) mx = std::max(mx, s[j]);
+        for (int j = 0; j < T; ++j) s[j] -= mx;
+        for (int j = T; j < Tp; ++j) s[j] = S(0);
+        for (int j = 0; j < Tp; j += PS) Eigen::internal::pstoreu(s + j, Eigen::internal::pexp(Eigen::internal::ploadu<P>(s + j)));
+        S sum = 0;
+        for (int j = 0; j < T; ++j) sum += s[j];
+        S* prow = Prow0 + static_cast<int64_t>(i) * T;
+        S* mrow = pm.data() + static_cast<size_t>(i) * Tp;
+        const S* mask = att_mask ? att_mask + static_cast<int64_t>(bh) * T * T + static_cast<int64_t>(i) * T : nullptr;
+        for (int j = 0; j < T; ++j) {
+          prow[j] = s[j] / sum;
+          mrow[j] = mask ? prow[j] * mask[j] : prow[j];
+        }
+      }
+      // y = (P .* mask) V
+      invariant_gemm(pm.data(), Tp, v.data(), hdp, T, hd, y.data(), hdp, T);
+      S* Y = out + static_cast<int64_t>(b) * T * C + h * hd;
+      for (int i = 0; i < T; ++i) std::copy(y.data() + static_cast<size_t>(i) * hdp, y.data() + static_cast<size_t>(i) * hdp + hd, Y + static_cast<int64_t>(i) * C);
     }
-    SMap<S> Y(out + static_cast<int64_t>(b) * T * C + h * hd, T, hd, Stride(C));
-    if (att_mask) Y.noalias() = P.cwiseProduct(CMap<S>(att_mask + static_cast<int64_t>(bh) * T * T, T, T)) * V;
-    else Y.noalias() = P * V;
   }
 }
 

@@ -1,8 +1,13 @@
 #!/usr/bin/env bash
 # Installs miso's build dependencies from Debian's packages (only those missing). Needs root or sudo.
+# `setup.sh fuzz` adds clang with libFuzzer and the sanitizer runtimes, and LLVM's OpenMP (the
+# MISO_FUZZ=ON build of tests/fuzz/).
 set -euo pipefail
 packages=(cmake ninja-build g++ libeigen3-dev nlohmann-json3-dev libcli11-dev libgtest-dev libbenchmark-dev
           libopenmpi-dev openmpi-bin)  # MPI: mpirun -np N miso datagen|eval|train (host/dist)
+if [ "${1:-}" = fuzz ]; then
+  packages+=(clang libclang-rt-dev libomp-dev)
+fi
 missing=()
 for p in "${packages[@]}"; do
   dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")

@@ -4,7 +4,8 @@
 # MISO_FUZZ=ON build of tests/fuzz/).
 set -euo pipefail
 packages=(cmake ninja-build g++ libeigen3-dev nlohmann-json3-dev libcli11-dev libgtest-dev libbenchmark-dev
-          libopenmpi-dev openmpi-bin)  # MPI: mpirun -np N miso datagen|eval|train (host/dist)
+          libopenmpi-dev openmpi-bin   # MPI: mpirun -np N miso datagen|eval|train (host/dist)
+          libmujoco-dev)               # MuJoCo: the reacher checked against it, `--plant mujoco` (host/tasks/reacher_mujoco.hpp)
 if [ "${1:-}" = fuzz ]; then
   packages+=(clang libclang-rt-dev libomp-dev)
 fi

@@ -202,6 +202,7 @@ Instances logged_instances(const EvalOptions& o, const TaskShape& sh) {
   so.episodes = o.episodes;
   so.first_seed = o.first_seed;
   so.steps = o.steps;
+  so.plant = o.plant;
   so.solver = o.online;
   so.progress = o.progress;
   const int steps = o.steps > 0 ? o.steps : default_episode_steps(o.task);
@@ -261,6 +262,7 @@ std::vector<EvalRow> eval_sequential(const EvalOptions& o, std::vector<Method>& 
     so.episodes = o.episodes;
     so.first_seed = o.first_seed;
     so.steps = o.steps;
+    so.plant = o.plant;
     so.solver = m.oracle ? o.oracle : o.online;
     so.mode = o.mode;
     so.violation_beta = o.violation_beta;
@@ -318,9 +320,11 @@ nlohmann::json EvalReport::to_json() const {
     rs.push_back({{"method", r.method}, {"K", r.K}, {"mean", r.mean}, {"se", r.se}, {"n", r.n},
                   {"share_not_worse_than_warm_start", r.share_not_worse_than_warm_start},
                   {"argmin_frequency", r.argmin_frequency}, {"values", r.values}});
-  return {{"task", options.task}, {"setting", setting_name(options.setting)}, {"mode", mode_name(options.mode)},
-          {"K", options.K}, {"episodes", options.episodes}, {"first_seed", options.first_seed},
-          {"optimizer", optimizer_name(options.online.optimizer)}, {"rows", rs}};
+  nlohmann::json j = {{"task", options.task}, {"setting", setting_name(options.setting)}, {"mode", mode_name(options.mode)},
+                      {"K", options.K}, {"episodes", options.episodes}, {"first_seed", options.first_seed},
+                      {"optimizer", optimizer_name(options.online.optimizer)}, {"rows", rs}};
+  if (!options.plant.empty() && options.plant != "model") j["plant"] = options.plant;  // the task's own plant: no key
+  return j;
 }
 
 EvalReport run_eval(const EvalOptions& o) {

@@ -39,7 +39,7 @@ EpisodeLog run_episode(const SequentialOptions& o, int e, const TaskShape& sh, i
   const int NX = sh.nx, NU = sh.nu, H = sh.horizon;
   EpisodeLog log;
   log.seed = o.first_seed + static_cast<std::uint64_t>(e);
-  auto env = host::make_environment(o.task, log.seed);
+  auto env = host::make_environment(o.task, log.seed, o.plant);
   std::vector<double> x0(NX), ref((H + 1) * NX), ws_u(H * NU), ws_x((H + 1) * NX);
   std::vector<double> sol_u(H * NU), sol_x((H + 1) * NX);
   ProblemBatch<float> pb;
@@ -91,6 +91,7 @@ SequentialSummary run_sequential(const SequentialOptions& o) {
   MISO_CHECK(o.episodes >= 1, "episodes must be >= 1 (got ", o.episodes, ")");
   MISO_CHECK(o.steps >= 0, "steps must be >= 0 (got ", o.steps, ")");
   validate(o.solver, sh.nx, sh.nu);
+  host::check_plant(o.task, o.plant);
   const int steps = o.steps > 0 ? o.steps : default_episode_steps(o.task);
   SequentialSummary sum;
   sum.episodes.resize(o.episodes);

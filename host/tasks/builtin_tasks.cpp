@@ -7,6 +7,7 @@
 
 #include "host/core/numpy_random.hpp"
 #include "host/tasks/driving_scenario.hpp"
+#include "host/tasks/reacher_mujoco.hpp"
 #include "kernels/tasks/cartpole.hpp"
 #include "kernels/tasks/driving.hpp"
 #include "kernels/tasks/reacher.hpp"
@@ -118,7 +119,10 @@ std::vector<TaskEntry> builtin_task_entries() {
     t.loss_state = 0.0;
     t.loss_pd = 0.1;
     t.reference_format = ReferenceFormat::GoalOrNothing;
-    v.push_back(make_task_entry<ReacherTask>(t, &sample_reacher));
+    TaskEntry e = make_task_entry<ReacherTask>(t, &sample_reacher);
+    // MuJoCo itself as the closed loop's plant, where miso is built with it (--plant mujoco).
+    if (host::have_mujoco()) e.plants["mujoco"] = [](std::uint64_t seed) { return host::make_reacher_mujoco_environment(seed); };
+    v.push_back(std::move(e));
   }
   {
     TaskTraits t;

@@ -32,6 +32,7 @@ struct EvalOptions {
   int episodes = 20;
   std::uint64_t first_seed = 1000000;   //!< test episodes; training data uses seeds below this
   int steps = 0;                        //!< 0: default_episode_steps(task)
+  std::string plant;                    //!< closed-loop plant (sequential episodes, and those one-off instances come from); empty: the task's
   double perturb_sigma = 0.01;          //!< the perturbation baselines' N(0, sigma^2)
   std::uint64_t seed = 0;               //!< perturbation noise and MPPI noise
   double violation_beta = -1;           //!< Λ: argmin J + beta * violation; < 0: the task's default

@@ -34,6 +34,7 @@ struct SequentialOptions {
   int episodes = 100;
   std::uint64_t first_seed = 0;         //!< episode e uses seed first_seed + e
   int steps = 0;                        //!< 0: default_episode_steps(task)
+  std::string plant;                    //!< the closed loop's plant: empty or "model" (the task's), or another of its plants ("mujoco")
   SolverOptions solver;                 //!< optimizer and budget
   Mode mode = Mode::Single;
   double violation_beta = -1;           //!< Λ: argmin J + beta * violation; < 0: the task's default

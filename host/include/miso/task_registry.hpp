@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -87,6 +88,9 @@ struct TaskEntry {
   std::vector<bool> is_angle;  //!< (NX) Task::is_angle
   ProblemSampler sample_problem;
   PlantFactory make_plant;
+  //! Other closed-loop plants by name (`miso rollout|eval --plant NAME`), e.g. the reacher's "mujoco"
+  //! where miso is built with MuJoCo; "model" always names make_plant.
+  std::map<std::string, PlantFactory> plants;
   TaskSolveFn<float> solve_f = nullptr;  //!< the CPU solve (host/core/solve_task.hpp)
   TaskSolveFn<double> solve_d = nullptr;
   TaskRolloutFn<float> rollout_f = nullptr;

@@ -249,14 +249,74 @@ TEST(ReacherTask, RestsWithoutTorqueAndAcceleratesWithIt) {
   EXPECT_NEAR(sn[3] + f1[1], s[3] + f0[1], 1e-15);
 }
 
-TEST(ReacherTask, WristStopsAtItsLimit) {
+// The wrist limit is MuJoCo's soft constraint (kernels/tasks/reacher.hpp; against MuJoCo itself in
+// reacher_mujoco_test.cpp): it acts only from a step that starts past 160 deg, so a fast wrist
+// passes 160 deg, and it pushes back (and damps) once past.
+TEST(ReacherTask, WristLimitIsSoftAndActsFromTheStartOfAStep) {
   const ReacherTask::Params p{};
-  double s[6] = {0, 2.79, 0, 0, 0, 3.0};
+  double s[6] = {0, 2.79, 0, 0, 0, 3.0}, sn[6], free_sn[6];
   const double u[2] = {0, 1};
-  double sn[6];
+  ReacherTask::step<double>(p, s, u, sn, nullptr);  // starts inside the range: no constraint yet
+  EXPECT_GT(sn[1], p.wrist_limit);
+  EXPECT_GT(sn[5], 3.0);
+  s[1] = p.wrist_limit + 0.05;                      // starts past it: pushed back
   ReacherTask::step<double>(p, s, u, sn, nullptr);
-  EXPECT_DOUBLE_EQ(sn[1], p.wrist_limit);
-  EXPECT_DOUBLE_EQ(sn[5], 0.0);
+  ReacherTask::Params no_limit = p;
+  no_limit.wrist_limit = 10;
+  ReacherTask::step<double>(no_limit, s, u, free_sn, nullptr);
+  EXPECT_LT(sn[5], free_sn[5] - 1.0);
+  // Full torque from rest settles past the limit, where the constraint balances the motor.
+  double x[6] = {0, 0, 0, 0, 0, 0};
+  for (int t = 0; t < 250; ++t) {
+    ReacherTask::step<double>(p, x, u, sn, nullptr);
+    for (int i = 0; i < 6; ++i) x[i] = sn[i];
+  }
+  EXPECT_NEAR(x[1] * 180 / km::kPi, 164.75, 0.01);
+  EXPECT_NEAR(x[5], 0.0, 1e-6);
+  // Symmetric on the other side, and no force when leaving the limit fast enough.
+  s[1] = -(p.wrist_limit + 0.05);
+  s[5] = -3;
+  const double v[2] = {0, -1};
+  ReacherTask::step<double>(p, s, v, sn, nullptr);
+  ReacherTask::step<double>(no_limit, s, v, free_sn, nullptr);
+  EXPECT_GT(sn[5], free_sn[5] + 1.0);
+  s[1] = p.wrist_limit + 0.01;
+  s[5] = -5;
+  ReacherTask::step<double>(p, s, v, sn, nullptr);
+  ReacherTask::step<double>(no_limit, s, v, free_sn, nullptr);
+  for (int i = 0; i < 6; ++i) EXPECT_EQ(sn[i], free_sn[i]) << i;
+}
+
+// Inside the limit the dynamics are smooth again: the dual-number Jacobians against central
+// differences at points past the limit (in the impedance's transition width 0.001 rad and beyond),
+// away from the switches (the limit's edge, solimp's width, the force's sign).
+TEST(ReacherTask, JacobiansMatchCentralDifferencesPastTheWristLimit) {
+  const ReacherTask::Params p{};
+  std::mt19937_64 g(13);
+  std::uniform_real_distribution<double> d(-1, 1);
+  int checked = 0;
+  for (int trial = 0; trial < 400 && checked < 150; ++trial) {
+    const double side = d(g) < 0 ? -1 : 1;
+    const double past = trial % 3 == 0 ? 1e-4 + 8e-4 * (0.5 + 0.5 * d(g)) : 0.002 + 0.2 * (0.5 + 0.5 * d(g));
+    double x[6] = {3 * d(g), side * (p.wrist_limit + past), 0.1 * d(g), 0.1 * d(g), 3 * d(g), 3 * d(g)};
+    double u[2] = {0.9 * d(g), 0.9 * d(g)};
+    // Skip points within the differencing step of a switch: solimp's width, the force turning off.
+    const double dist = -past;
+    if (std::fabs(std::fabs(dist) - p.solimp_width) < 1e-5 || std::fabs(std::fabs(dist) - 0.5 * p.solimp_width) < 1e-5) continue;
+    double sa[6], sb[6];
+    ReacherTask::step<double>(p, x, u, sa, nullptr);
+    ReacherTask::Params no_limit = p;
+    no_limit.wrist_limit = 10;
+    ReacherTask::step<double>(no_limit, x, u, sb, nullptr);
+    if (std::fabs(sa[5] - sb[5]) < 1e-3) continue;  // force (nearly) off: too close to its switch
+    double A[36], B[12], Af[36], Bf[12];
+    ReacherTask::step_jacobians<double>(p, x, u, A, B);
+    fd_jacobians<ReacherTask>(p, x, u, Af, Bf, 1e-7);
+    ASSERT_TRUE(test::allclose(A, Af, 36, Tol{1e-6, 1e-5})) << "trial " << trial << " past " << past;
+    ASSERT_TRUE(test::allclose(B, Bf, 12, Tol{1e-6, 1e-5})) << "trial " << trial << " past " << past;
+    ++checked;
+  }
+  EXPECT_GE(checked, 100);
 }
 
 // np.random.seed(0); [np.random.uniform(a, b) for the five ranges], rounded to 2 decimals.

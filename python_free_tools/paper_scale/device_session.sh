@@ -35,18 +35,26 @@ check() {  # the card, the datasets (regenerated, hash-checked) and the GPU trai
     echo "commit ${COMMIT:-$(git rev-parse --short HEAD 2>/dev/null || echo unknown)}"; } | tee "$work/logs/card.txt"
   [ -d paper_carry ] && ls paper_carry/models.tar.part* >/dev/null 2>&1 && bash "$run" unpack paper_carry
   # The GPU trainer's own tests at this commit (GPU_TESTS: other binaries of devbin/), beside datagen (CPUs only).
-  ( for t in ${GPU_TESTS:-cuda_train_test cuda_loss_test}; do timeout 300 devbin/$t --gtest_brief=1 > "$work/logs/$t.log" 2>&1; echo "$t rc=$?" >> "$work/logs/gpu_tests.txt"; done ) &
-  tests=$!
+  # setsid and no shared stdout, so that a start command can return while they run
+  setsid nohup bash python_free_tools/paper_scale/device_gpu_tests.sh "$work" ${GPU_TESTS:-cuda_train_test cuda_loss_test} > /dev/null 2>&1 < /dev/null &
   t0=$(date +%s)
   bash "$run" datagen 2>&1 | tee "$work/logs/datagen.out"
+  datagen_rc=${PIPESTATUS[0]}
   echo "datagen: $(($(date +%s) - t0)) s in all"; cat "$work/logs/datagen_times.txt"
-  wait $tests; cat "$work/logs/gpu_tests.txt"; grep -h "tests ran\|FAILED" "$work"/logs/cuda_*_test.log | head
+  # start trains beside the tests (they only need correctness, not the GPU alone); check waits for them
+  [ -n "${NO_WAIT_TESTS:-}" ] && return
+  while pgrep -f "devbin/cuda_" > /dev/null; do sleep 5; done; gpu_tests
+}
+
+gpu_tests() {
+  cat "$work/logs/gpu_tests.txt" 2>/dev/null; grep -h "tests ran\|FAILED" "$work"/logs/cuda_*_test.log 2>/dev/null | head -n 20
 }
 
 case "${1:-}" in
   check) check ;;
   start)
-    check
+    NO_WAIT_TESTS=1 check
+    [ "$datagen_rc" = 0 ] || { echo "start: datagen failed (exit $datagen_rc, datagen.out above): nothing trained"; exit 2; }
     # Training outlives this command (a new session is not killed when the command returns).
     rm -f "$work/STOP"
     setsid nohup env TRAIN_MIN="${TRAIN_MIN:-20}" PARALLEL="${PARALLEL:-5}" STOP_FILE="$work/STOP" bash "$run" train > "$work/logs/train_jobs.out" 2>&1 < /dev/null &
@@ -56,11 +64,13 @@ case "${1:-}" in
     limit=${2:-570}; t0=$(date +%s)
     while pgrep -f "miso train-jobs" > /dev/null && [ $(($(date +%s) - t0)) -lt "$limit" ]; do sleep 10; done
     progress; nvidia-smi --query-gpu=utilization.gpu,memory.used --format=csv
+    gpu_tests
     ;;
   finish)  # STOP=1: ask every job to stop at its next epoch boundary first
     [ -n "${STOP:-}" ] && touch "$work/STOP"
     while pgrep -f "miso train-jobs" > /dev/null; do sleep 5; done
     progress
+    while pgrep -f "devbin/cuda_" > /dev/null; do sleep 5; done; gpu_tests
     PACK_MB=${PACK_MB:-56} bash "$run" pack "$OUT"
     tar -czf "$OUT/logs.tar.gz" "$work/logs" python_free_tools/paper_scale/jobs.txt
     ls -la "$OUT"

@@ -16,7 +16,7 @@
 # from its checkpoint (bit-exact: the result equals an uninterrupted run), so a session that ends
 # mid-job loses at most the epoch in flight. Variables: MISO (the binary, default build/bin/miso),
 # JOBS (default jobs.txt beside this script), PARALLEL (jobs at once, default 5), TRAIN_MIN (0: none),
-# STOP_FILE (jobs stop at their next epoch once it exists), BACKEND (cuda as the jobs say, or cpu to try the pipeline without a GPU), DATASETS (below).
+# HASH_MISMATCH (fail, or warn: go on with data whose hash differs from the record), STOP_FILE (jobs stop at their next epoch once it exists), BACKEND (cuda as the jobs say, or cpu to try the pipeline without a GPU), DATASETS (below).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 here=python_free_tools/paper_scale
@@ -48,6 +48,10 @@ datagen() {
     if [ -z "$want" ]; then
       echo "datagen: $task: sha256 $sum (no recorded hash: add '$sum  $task.safetensors' to $here/datasets.sha256)"
     elif [ "$want" != "$sum" ]; then
+      if [ "${HASH_MISMATCH:-fail}" = warn ]; then  # a lease is not wasted; the logs and TRAINING.md say so
+        echo "datagen: WARNING: $task: sha256 $sum differs from the recorded $want ($here/datasets.sha256); HASH_MISMATCH=warn: going on with it" >&2
+        continue
+      fi
       echo "datagen: $task: sha256 $sum differs from the recorded $want ($here/datasets.sha256): not the data the models were trained on" >&2
       exit 2
     else

@@ -8,6 +8,7 @@
 #   python_free_tools/paper_scale/run.sh pack DIR          # finished models + checkpoints to carry, as <=15 MiB parts
 #   python_free_tools/paper_scale/run.sh unpack DIR        # the parts back into paper_work/models
 #   python_free_tools/paper_scale/run.sh install           # finished models -> python_free_tools/models/
+#   python_free_tools/paper_scale/run.sh export-partial    # jobs stopped early: their best model so far -> paper_work/partial/
 #
 # Everything lives in paper_work/ (ignored by git): data/, models/<task>/ (models and checkpoints),
 # logs/ (one log per job, the jobs' summaries, datagen times). A dataset is regenerated from its
@@ -121,12 +122,40 @@ install_models() {
   echo "install: $n models into python_free_tools/models/"
 }
 
+# A job stopped before its last epoch: its checkpoint's best model as a model file of its own, in
+# paper_work/partial/ (never at the job's --out, which would mark the job complete), with the epochs it had
+# in its metadata: `miso train` resumed with --epochs set to the checkpoint's epochs runs none and writes it.
+# CPU backend: no GPU is needed (the dataset is read to rebuild the split and scalers).
+export_partial() {
+  local n=0 failed=0 job out ckpt done_epochs dest
+  while read -r job; do
+    out=$(echo "$job" | grep -o -- '--out [^ ]*' | cut -d' ' -f2)
+    ckpt=${out%.safetensors}.ckpt.safetensors
+    [ ! -f "$out" ] && [ -f "$ckpt" ] || continue
+    # miso_train (the checkpoint's own record; the best model's record comes first) is JSON in the header's JSON
+    done_epochs=$(head -c 1048576 "$ckpt" | grep -ao '"miso_train":"{.*' | grep -ao 'epochs_done\\":[0-9]*' | head -n 1 | grep -o '[0-9]*$')
+    [ -n "$done_epochs" ] && [ "$done_epochs" -gt 0 ] || { echo "export-partial: $ckpt: no epochs done, skipped" >&2; continue; }
+    dest=$work/partial/${out#$work/models/}
+    mkdir -p "$(dirname "$dest")"
+    # shellcheck disable=SC2086  # the job line is flags
+    "$miso" train $(echo "$job" | sed -E "s/--backend [a-z]+/--backend cpu/; s/--epochs [0-9]+ //; s|--out [^ ]*|--out $dest|") --resume "$ckpt" \
+      --checkpoint "$work/partial/ckpt.tmp.safetensors" --epochs "$done_epochs" --quiet > /dev/null ||
+      { echo "export-partial: $out: failed (above)" >&2; failed=1; continue; }
+    rm -f "$work/partial/ckpt.tmp.safetensors"
+    echo "export-partial: $dest (epoch $done_epochs)"
+    n=$((n + 1))
+  done < <(grep -v '^\s*#' "$jobs" | grep -- '--out')
+  echo "export-partial: $n models into $work/partial/"
+  return $failed
+}
+
 case "${1:-}" in
   datagen) datagen ;;
   train) train ;;
   pack) pack "${2:?pack DIR}" ;;
   unpack) unpack "${2:?unpack DIR}" ;;
   install) install_models ;;
+  export-partial) export_partial ;;
   all) datagen && train && install_models ;;
   *) sed -n '2,21p' "$0"; exit 2 ;;
 esac

@@ -281,8 +281,11 @@ Model model_from_safetensors(const io::SafeTensors& st, const std::string& what,
     }
     check_config(m.config);
     const TaskShape ts = task_shape(m.task);
-    if (!find_task(m.task).traits.toy_network)
-      MISO_CHECK(m.config.src_dim == ts.nx + ts.nu && m.config.src_len == ts.horizon && m.config.out_dim == ts.nu,
+    // src_len and out_dim fix the forward's output, [B][src_len][K][out_dim], which the predictor reads as
+    // [B][H][K][NU]: the toy's network too (its input is zeros, its src_dim free); a toy model with
+    // out_dim 2 overflowed predict_candidates' buffer (fuzz find, tests/fuzz/regressions/model/).
+    const bool toy = find_task(m.task).traits.toy_network;
+    MISO_CHECK((toy || m.config.src_dim == ts.nx + ts.nu) && m.config.src_len == ts.horizon && m.config.out_dim == ts.nu,
                  "architecture (src_dim ", m.config.src_dim, ", src_len ", m.config.src_len, ", out_dim ", m.config.out_dim,
                  ") does not fit task '", m.task, "'");
     check_scalers(m.scalers, m.task);

@@ -214,6 +214,26 @@ TEST(ModelFile, SizesInTheMetadataAreCheckedAgainstTheTensorsPresentBeforeAlloca
   expect_error_naming(load_refusal(flat, "flat_layers"), "n_layer");
 }
 
+// The forward's output is [B][src_len][K][out_dim] and predict_candidates reads it as [B][H][K][NU]:
+// a toy model (whose network is exempt from src_dim = NX + NU) with out_dim 2 loaded and then wrote
+// past predict_candidates' buffer (fuzz find: tests/fuzz/regressions/model/toy-out-dim-overflows-predict).
+TEST(ModelFile, TheToysNetworkMustFitItsHorizonAndControls) {
+  const TransformerConfig c = default_config("toy", 1);
+  io::SafeTensors good;
+  model_to_safetensors(make_model("toy", c, ModelKind::Transformer, 1, 7), good);
+  EXPECT_EQ(load_refusal(good, "toy_ok"), "returned");
+  TransformerConfig wide = c;
+  wide.out_dim = 2;
+  io::SafeTensors bad;
+  model_to_safetensors(make_model("toy", wide, ModelKind::Transformer, 1, 7), bad);
+  expect_error_naming(load_refusal(bad, "toy_out_dim"), "out_dim");
+  TransformerConfig longer = c;
+  longer.src_len = c.src_len + 1;
+  io::SafeTensors bad_len;
+  model_to_safetensors(make_model("toy", longer, ModelKind::Transformer, 1, 7), bad_len);
+  expect_error_naming(load_refusal(bad_len, "toy_src_len"), "src_len");
+}
+
 TEST(ModelFile, IntegersInTheMetadataAreReadWholeNotTruncated) {
   io::SafeTensors good;
   model_to_safetensors(sample_model(ModelKind::Transformer), good);

@@ -1,7 +1,8 @@
 # The portable engine and CPU backend (Eigen/OpenMP). Sources are listed per module in
-# <module>/sources.cmake, explicitly (no GLOB).
+# <module>/sources.cmake, explicitly (no GLOB). The CPU solvers are header-only templates in the
+# public tree (include/miso/solvers/: miso/register_task.hpp instantiates them for a user's task).
 set(MISO_HOST_SOURCES)
-foreach(module core tasks solvers nn io eval)
+foreach(module core tasks nn io eval datagen)
   include(${CMAKE_CURRENT_SOURCE_DIR}/${module}/sources.cmake)
 endforeach()
 

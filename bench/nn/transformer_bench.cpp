@@ -12,7 +12,7 @@
 #include <random>
 
 #include "host/nn/adamw.hpp"
-#include "host/nn/losses.hpp"
+#include "miso/nn/losses.hpp"
 #include "host/nn/transformer.hpp"
 #include "miso/nn/model.hpp"
 

@@ -1,5 +1,5 @@
 // miso::solve and friends (miso/solve.hpp): validation, then the registered task's solve (its CPU
-// driver is host/core/solve_task.hpp, instantiated by miso/register_task.hpp). float and double.
+// driver is miso/solvers/solve_task.hpp, instantiated by miso/register_task.hpp). float and double.
 #include "miso/solve.hpp"
 
 #include <cmath>

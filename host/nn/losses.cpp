@@ -1,5 +1,5 @@
 // miso_loss by task name (losses.hpp): the registered task's instantiation of miso_loss_task.
-#include "host/nn/losses.hpp"
+#include "miso/nn/losses.hpp"
 
 #include "miso/error.hpp"
 #include "miso/task_registry.hpp"

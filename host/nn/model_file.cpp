@@ -1,4 +1,5 @@
-// Model construction, files and raw evaluation; see miso/nn/model.hpp and model_file.hpp.
+// Model construction and files; see miso/nn/model.hpp and model_file.hpp (the forward pass of a
+// loaded model: model_forward.cpp).
 #include "host/nn/model_file.hpp"
 
 #include <algorithm>
@@ -59,21 +60,6 @@ Model make_model(const std::string& task, const TransformerConfig& config, Model
     init_params(config, m.members[i].data(), seed + static_cast<uint64_t>(i));
   }
   return m;
-}
-
-void model_forward(const Model& model, const float* src, int B, float* out) {
-  const TransformerConfig& c = model.config;
-  const int T = c.src_len, KD = c.K * c.out_dim, M = static_cast<int>(model.members.size());
-  // Ensembles: one member per thread (each member's own layers then run serially).
-#pragma omp parallel for schedule(static) if (M > 1)
-  for (int m = 0; m < M; ++m) {
-    TransformerContext<float> ctx;
-    std::vector<float> part(static_cast<size_t>(B) * T * KD);
-    transformer_forward(c, model.members[m].data(), src, B, part.data(), ctx);
-    for (int bt = 0; bt < B * T; ++bt)
-      std::copy(part.begin() + static_cast<std::ptrdiff_t>(bt) * KD, part.begin() + static_cast<std::ptrdiff_t>(bt + 1) * KD,
-                out + (static_cast<size_t>(bt) * M + m) * KD);
-  }
 }
 
 namespace {

@@ -12,7 +12,7 @@
 
 #include "host/io/dataset.hpp"
 #include "host/nn/adamw.hpp"
-#include "host/nn/losses.hpp"
+#include "miso/nn/losses.hpp"
 #include "host/nn/trainer.hpp"
 #include "host/nn/transformer.hpp"
 

@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "host/io/dataset.hpp"
-#include "host/nn/losses.hpp"
+#include "miso/nn/losses.hpp"
 #include "miso/nn/model.hpp"
 #include "miso/solve.hpp"  // Backend
 

@@ -14,9 +14,9 @@
 #include <utility>
 #include <vector>
 
-#include "host/core/solve_task.hpp"
-#include "host/nn/losses_task.hpp"
-#include "host/solvers/common.hpp"
+#include "miso/solvers/solve_task.hpp"
+#include "miso/nn/losses_task.hpp"
+#include "miso/solvers/common.hpp"
 #include "kernels/tasks/violation.hpp"
 #include "miso/environment.hpp"
 #include "miso/task_registry.hpp"

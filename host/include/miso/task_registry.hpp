@@ -91,7 +91,7 @@ struct TaskEntry {
   //! Other closed-loop plants by name (`miso rollout|eval --plant NAME`), e.g. the reacher's "mujoco"
   //! where miso is built with MuJoCo; "model" always names make_plant.
   std::map<std::string, PlantFactory> plants;
-  TaskSolveFn<float> solve_f = nullptr;  //!< the CPU solve (host/core/solve_task.hpp)
+  TaskSolveFn<float> solve_f = nullptr;  //!< the CPU solve (miso/solvers/solve_task.hpp)
   TaskSolveFn<double> solve_d = nullptr;
   TaskRolloutFn<float> rollout_f = nullptr;
   TaskRolloutFn<double> rollout_d = nullptr;
@@ -99,7 +99,7 @@ struct TaskEntry {
   TaskWarmStartFn<double> warm_start_d = nullptr;
   TaskViolationFn<float> violation_f = nullptr;
   TaskViolationFn<double> violation_d = nullptr;
-  TaskLossFn<float> loss_f = nullptr;  //!< the MISO training loss (host/nn/losses_task.hpp)
+  TaskLossFn<float> loss_f = nullptr;  //!< the MISO training loss (miso/nn/losses_task.hpp)
   TaskLossFn<double> loss_d = nullptr;
   TaskSolveFn<float> cuda_solve_f = nullptr;  //!< set by the CUDA backend for tasks it was built for
   TaskSolveFn<double> cuda_solve_d = nullptr;

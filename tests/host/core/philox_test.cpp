@@ -1,6 +1,6 @@
 // Tests of kernels/common/philox.hpp: Philox4x32-10 against Random123's published known answers
 // (Salmon et al., kat_vectors), the (seed; a, b, c, n) -> counter/key layout that the CPU and GPU
-// MPPI share (host/solvers/mppi.hpp), and the moments of philox_normal over 1e6 draws.
+// MPPI share (miso/solvers/mppi.hpp), and the moments of philox_normal over 1e6 draws.
 #include "kernels/common/philox.hpp"
 
 #include <gtest/gtest.h>

@@ -10,7 +10,7 @@
 
 #include "common/allclose.hpp"
 #include "common/lq_task.hpp"
-#include "host/core/solve_task.hpp"
+#include "miso/solvers/solve_task.hpp"
 #include "miso/error.hpp"
 #include "miso/sampling.hpp"
 #include "miso/solve.hpp"

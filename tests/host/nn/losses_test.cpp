@@ -1,6 +1,6 @@
 // MISO losses: gradients against central differences in double for every reduction, with the state
 // loss through each task's dynamics; values against direct formulas on tiny cases.
-#include "host/nn/losses.hpp"
+#include "miso/nn/losses.hpp"
 
 #include <gtest/gtest.h>
 

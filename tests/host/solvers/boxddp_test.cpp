@@ -1,8 +1,8 @@
-// Tests of host/solvers/boxddp.hpp: parity with the reference box-DDP (shared/fixtures/
+// Tests of miso/solvers/boxddp.hpp: parity with the reference box-DDP (shared/fixtures/
 // cartpole_boxddp.json, made by the paper's mpc.pytorch), LQR and box-QP instances against dense
 // solves in double, the "never worse than the initial guess" guarantee on random cart-poles, every
 // built-in task, and determinism.
-#include "host/solvers/boxddp.hpp"
+#include "miso/solvers/boxddp.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-// Tests of host/solvers/ilqr.hpp: nuPlan's own iterates (fixtures/driving_ilqr.json, spec/reference.md
+// Tests of miso/solvers/ilqr.hpp: nuPlan's own iterates (fixtures/driving_ilqr.json, spec/reference.md
 // §7.3), the exact LQR step against a dense KKT solve (with and without a cost cross term), the trust
 // region's monotone descent on LQ problems, sampled driving problems, every built-in task, and
 // bit-for-bit determinism across call order and threads.
@@ -18,7 +18,7 @@
 #include "common/allclose.hpp"
 #include "common/fixtures.hpp"
 #include "common/lq_task.hpp"
-#include "host/solvers/ilqr.hpp"
+#include "miso/solvers/ilqr.hpp"
 #include "kernels/tasks/cartpole.hpp"
 #include "kernels/tasks/driving.hpp"
 #include "kernels/tasks/reacher.hpp"

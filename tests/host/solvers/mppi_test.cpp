@@ -1,9 +1,9 @@
-// Tests of host/solvers/mppi.hpp against spec/reference.md §7.2 (pytorch_mppi): the λ → 0 and
+// Tests of miso/solvers/mppi.hpp against spec/reference.md §7.2 (pytorch_mppi): the λ → 0 and
 // λ → ∞ limits, a hand-computed two-sample toy update, the reacher's online (3) and oracle (50)
 // budgets, bounds on every task, multi-update and deadline behaviour, determinism and stream
 // independence. The noise is recomputed here straight from philox_normal with the index mapping
 // documented in mppi.hpp, so a change of mapping fails these tests (and would break CPU/GPU parity).
-#include "host/solvers/mppi.hpp"
+#include "miso/solvers/mppi.hpp"
 
 #include <gtest/gtest.h>
 

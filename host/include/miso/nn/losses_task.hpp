@@ -1,4 +1,4 @@
-// The MISO losses for one task type (declared in host/nn/losses.hpp); a header so that
+// The MISO losses for one task type (declared in miso/nn/losses.hpp); a header so that
 // miso::register_task<Task>() (miso/register_task.hpp) instantiates it for any task. Per problem b
 // (in parallel): per-candidate control and state losses with their gradients, the K x K pairwise
 // distances, the selection, then the weighted gradient.
@@ -8,7 +8,7 @@
 #include <cmath>
 #include <vector>
 
-#include "host/nn/losses.hpp"
+#include "miso/nn/losses.hpp"
 
 namespace miso::nn {
 

@@ -7,7 +7,7 @@
 
 #include <Eigen/Dense>
 
-#include "host/solvers/common.hpp"
+#include "miso/solvers/common.hpp"
 #include "kernels/common/math.hpp"
 #include "miso/options.hpp"
 

@@ -10,7 +10,7 @@
 #include <algorithm>
 #include <vector>
 
-#include "host/solvers/common.hpp"
+#include "miso/solvers/common.hpp"
 #include "kernels/common/math.hpp"
 #include "miso/error.hpp"
 #include "miso/options.hpp"

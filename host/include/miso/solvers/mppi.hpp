@@ -7,7 +7,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "host/solvers/common.hpp"
+#include "miso/solvers/common.hpp"
 #include "kernels/common/math.hpp"
 #include "kernels/common/philox.hpp"
 #include "miso/error.hpp"

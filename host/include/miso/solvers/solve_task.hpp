@@ -9,10 +9,10 @@
 #include <exception>
 #include <limits>
 
-#include "host/solvers/boxddp.hpp"
-#include "host/solvers/common.hpp"
-#include "host/solvers/ilqr.hpp"
-#include "host/solvers/mppi.hpp"
+#include "miso/solvers/boxddp.hpp"
+#include "miso/solvers/common.hpp"
+#include "miso/solvers/ilqr.hpp"
+#include "miso/solvers/mppi.hpp"
 #include "kernels/tasks/violation.hpp"
 #include "miso/error.hpp"
 #include "miso/solve.hpp"

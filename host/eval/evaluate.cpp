@@ -8,8 +8,8 @@
 #include <mutex>
 #include <sys/stat.h>
 
-#include "kernels/common/philox.hpp"
 #include "miso/error.hpp"
+#include "miso/initializer.hpp"
 #include "miso/nn/predictor.hpp"
 #include "miso/progress.hpp"
 #include "miso/sequential.hpp"
@@ -26,13 +26,7 @@ Setting parse_setting(const std::string& s) {
 }
 std::string setting_name(Setting s) { return s == Setting::OneOff ? "one-off" : "sequential"; }
 
-const std::vector<std::string>& method_names() {
-  static const std::vector<std::string> names{"warm-start",   "warm-start-perturb", "regression",    "regression-perturb",
-                                              "multi-output", "ensemble",           "miso-pd",       "miso-wta",
-                                              "miso-mix",     "miso-pd-star",       "miso-wta-star", "miso-mix-star",
-                                              "oracle"};
-  return names;
-}
+std::vector<std::string> method_names() { return registered_initializer_names(); }
 
 std::string model_path(const std::string& dir, const std::string& task, const std::string& name, int K) {
   const std::string base = dir + "/" + task + "/" + name;
@@ -54,85 +48,59 @@ struct Instances {
   std::vector<std::uint32_t> ids;
 };
 
-// One initializer: its candidates for a batch of instances (the warm start, for MISO*, is put in
-// front by the caller).
+// One initializer of this evaluation: its row of the table and its proposer (empty: the warm start alone).
 struct Method {
   std::string name;
-  bool with_warm_start = false;  // MISO*: the warm start is candidate 0
-  bool oracle = false;           // solved with the oracle budget
-  std::function<std::vector<float>(const Instances&, int& K)> propose;
+  const InitializerEntry* entry = nullptr;
+  Proposer propose;
+  bool with_warm_start() const { return entry->with_warm_start; }  // the warm start is candidate 0
+  bool oracle() const { return entry->oracle_budget; }             // solved with the oracle budget
 };
 
-std::vector<float> tile_with_noise(const std::vector<float>& base /*(B,H,NU)*/, const Instances& in, int K, int per,
-                                   double sigma, std::uint64_t seed) {
-  std::vector<float> out(static_cast<size_t>(in.B) * K * per);
-  for (int b = 0; b < in.B; ++b)
-    for (int k = 0; k < K; ++k)
-      for (int i = 0; i < per; ++i)  // Philox stream (seed; id, 0x9E37 marks perturbation noise, k)
-        out[(static_cast<size_t>(b) * K + k) * per + i] =
-            float(base[static_cast<size_t>(b) * per + i] + sigma * philox_normal(seed, in.ids[b], 0x9E37u, k, i));
-  return out;
+Method make_method(const EvalOptions& o, const std::string& name) {
+  Method m;
+  m.name = name;
+  m.entry = &find_initializer(name);
+  InitializerSetup s;
+  s.task = o.task;
+  s.shape = task_shape(o.task);
+  s.K = o.K;
+  s.models_dir = o.models_dir;
+  s.perturb_sigma = o.perturb_sigma;
+  s.seed = o.seed;
+  m.propose = make_proposer(*m.entry, s);
+  return m;
 }
 
-class MethodFactory {
- public:
-  MethodFactory(const EvalOptions& o) : o_(o), sh_(task_shape(o.task)) {}
+InitializerInput input_of(const Instances& in) {
+  InitializerInput v;
+  v.B = in.B;
+  v.x0 = in.x0.data();
+  v.reference = in.reference.data();
+  v.ws_controls = in.ws_u.data();
+  v.ws_states = in.ws_x.data();
+  v.ids = in.ids.data();
+  return v;
+}
 
-  Method make(const std::string& name) {
-    Method m;
-    m.name = name;
-    const int per = sh_.horizon * sh_.nu, K = o_.K;
-    auto ws = [](const Instances& in, int& k) { k = 1; return in.ws_u; };
-    if (name == "warm-start") m.propose = ws;
-    else if (name == "oracle") { m.propose = ws; m.oracle = true; }
-    else if (name == "warm-start-perturb")
-      m.propose = [this, K, per](const Instances& in, int& k) { k = K; return tile_with_noise(in.ws_u, in, K, per, o_.perturb_sigma, o_.seed); };
-    else if (name == "regression")
-      m.propose = model_proposer("regression", 1);
-    else if (name == "regression-perturb") {
-      auto reg = model_proposer("regression", 1);
-      m.propose = [this, reg, K, per](const Instances& in, int& k) {
-        int one = 0;
-        const auto base = reg(in, one);
-        k = K;
-        return tile_with_noise(base, in, K, per, o_.perturb_sigma, o_.seed);
-      };
-    } else if (name == "multi-output" || name == "ensemble" || name == "miso-pd" || name == "miso-wta" || name == "miso-mix")
-      m.propose = model_proposer(name, K);
-    else if (name == "miso-pd-star" || name == "miso-wta-star" || name == "miso-mix-star") {
-      m.propose = model_proposer(name.substr(0, name.size() - 5), K);
-      m.with_warm_start = true;
-    } else {
-      std::string all;
-      for (const auto& n : method_names()) all += (all.empty() ? "" : ", ") + n;
-      throw Error("unknown method '" + name + "' (expected one of: " + all + ")");
-    }
-    return m;
+// The method's own candidates (B, K, H, NU), K its proposals at the evaluation's K.
+std::vector<float> propose(const Method& m, const Instances& in, int K_eval, int H, int NU, int& K) {
+  K = initializer_proposals(*m.entry, K_eval);
+  std::vector<float> c = m.propose(input_of(in));
+  MISO_CHECK(c.size() == static_cast<size_t>(in.B) * K * H * NU, "initializer '", m.name, "' returned ", c.size(),
+             " values, expected B * K * H * NU = ", in.B, " * ", K, " * ", H, " * ", NU);
+  return c;
+}
+
+// Candidates of a method for the instances, the warm start in front for MISO*; the warm start
+// alone for a method that proposes nothing.
+std::vector<float> candidates_for(const Method& m, const Instances& in, int K_eval, int H, int NU, int& K) {
+  if (!m.propose) {
+    K = 1;
+    return in.ws_u;
   }
-
- private:
-  // A model's K candidates; an ensemble of K is the first K members of the ensemble file.
-  std::function<std::vector<float>(const Instances&, int&)> model_proposer(const std::string& file, int K) {
-    const std::string path = model_path(o_.models_dir, o_.task, file, K);
-    auto model = std::make_shared<nn::Model>(nn::load_model(path));
-    MISO_CHECK(model->task == o_.task, path, " is a model for task '", model->task, "', not '", o_.task, "'");
-    if (model->kind == nn::ModelKind::Ensemble && model->candidates() > K) model->members.resize(K);
-    MISO_CHECK(model->candidates() == K, path, " proposes ", model->candidates(), " candidates but K = ", K,
-               " was asked for (train one with --K ", K, " or name it ", file, "-K", K, ".safetensors)");
-    return [model](const Instances& in, int& k) {
-      k = model->candidates();
-      return nn::predict_candidates(*model, in.x0.data(), in.reference.data(), in.ws_u.data(), in.ws_x.data(), in.B);
-    };
-  }
-
-  const EvalOptions& o_;
-  TaskShape sh_;
-};
-
-// Candidates of a method for the instances, the warm start in front for MISO*.
-std::vector<float> candidates_for(const Method& m, const Instances& in, int H, int NU, int& K) {
-  std::vector<float> c = m.propose(in, K);
-  if (!m.with_warm_start) return c;
+  std::vector<float> c = propose(m, in, K_eval, H, NU, K);
+  if (!m.with_warm_start()) return c;
   c = with_warm_start_candidate<float>(c, in.B, K, in.ws_u, H, NU);
   ++K;
   return c;
@@ -162,7 +130,7 @@ struct GuaranteeCheck {
 // episode < 0: a one-off instance.
 void check_guarantee(const Method& m, const SolveResult<float>& r, const float* refs /*(B,H+1,NX)*/, const GuaranteeCheck& g,
                      int episode = -1, int step = -1) {
-  if (!m.with_warm_start) return;
+  if (!m.with_warm_start() || !m.propose) return;  // the warm start alone: nothing to check
   const Selection<float>& selection = g.selection;
   const TaskViolationFn<float> violation = g.violation;
   const size_t per_u = static_cast<size_t>(r.H) * r.nu, per_x = static_cast<size_t>(r.H + 1) * r.nx;
@@ -235,8 +203,8 @@ std::vector<EvalRow> eval_one_off(const EvalOptions& o, std::vector<Method>& met
   std::vector<EvalRow> rows;
   for (const Method& m : methods) {
     int K = 0;
-    const std::vector<float> c = candidates_for(m, in, sh.horizon, sh.nu, K);
-    const auto r = solve<float>(pb, c.data(), K, m.oracle ? o.oracle : o.online, o.mode, selection);
+    const std::vector<float> c = candidates_for(m, in, o.K, sh.horizon, sh.nu, K);
+    const auto r = solve<float>(pb, c.data(), K, m.oracle() ? o.oracle : o.online, o.mode, selection);
     check_guarantee(m, r, pb.reference.data(), guarantee);
     std::vector<double> values(in.B);
     std::vector<int> counts(K, 0);
@@ -263,12 +231,12 @@ std::vector<EvalRow> eval_sequential(const EvalOptions& o, std::vector<Method>& 
     so.first_seed = o.first_seed;
     so.steps = o.steps;
     so.plant = o.plant;
-    so.solver = m.oracle ? o.oracle : o.online;
+    so.solver = m.oracle() ? o.oracle : o.online;
     so.mode = o.mode;
     so.violation_beta = o.violation_beta;
     so.progress = o.progress;
-    so.include_warm_start = m.with_warm_start || m.name == "warm-start" || m.name == "oracle";
-    if (m.name != "warm-start" && m.name != "oracle")
+    so.include_warm_start = m.with_warm_start();
+    if (m.propose)
       so.proposer = [&](const StepInput& s, int& K) {
         Instances one;
         one.B = 1;
@@ -277,7 +245,7 @@ std::vector<EvalRow> eval_sequential(const EvalOptions& o, std::vector<Method>& 
         one.ws_u.assign(s.ws_controls, s.ws_controls + sh.horizon * sh.nu);
         one.ws_x.assign(s.ws_states, s.ws_states + (sh.horizon + 1) * sh.nx);
         one.ids = {step_stream_id(o.first_seed + s.episode, s.step)};
-        const std::vector<float> c = m.propose(one, K);
+        const std::vector<float> c = propose(m, one, o.K, sh.horizon, sh.nu, K);
         return std::vector<double>(c.begin(), c.end());
       };
     std::mutex mu;
@@ -294,7 +262,7 @@ std::vector<EvalRow> eval_sequential(const EvalOptions& o, std::vector<Method>& 
       // The warm start solved alone at the same state: what the warm-start method would return here
       // (for the warm-start method itself, that is this very solve).
       double alone_cost = r.selected_cost(0);
-      if (m.name != "warm-start") {
+      if (m.propose || m.oracle()) {
         const std::vector<float> ws(s.ws_controls, s.ws_controls + sh.horizon * sh.nu);
         alone_cost = solve<float>(pb, ws.data(), 1, o.online, o.mode, selection).selected_cost(0);
       }
@@ -335,9 +303,8 @@ EvalReport run_eval(const EvalOptions& o) {
   MISO_CHECK(std::isfinite(o.perturb_sigma) && o.perturb_sigma >= 0, "eval: perturbation sigma must be >= 0");
   validate(o.online, sh.nx, sh.nu);
   validate(o.oracle, sh.nx, sh.nu);
-  MethodFactory factory(o);
   std::vector<Method> methods;
-  for (const auto& name : o.methods) methods.push_back(factory.make(name));
+  for (const auto& name : o.methods) methods.push_back(make_method(o, name));
   EvalReport rep;
   rep.options = o;
   rep.rows = o.setting == Setting::OneOff ? eval_one_off(o, methods, sh) : eval_sequential(o, methods, sh);

@@ -13,6 +13,7 @@
 #include "host/dist/eval_dist.hpp"
 #include "miso/error.hpp"
 #include "miso/evaluate.hpp"
+#include "miso/initializer.hpp"
 #include "miso/problem_file.hpp"
 #include "miso/task_registry.hpp"
 #include "plot/svg.hpp"
@@ -76,6 +77,21 @@ void check_eval_flags(const EvalFlags& f) {
              "--violation-beta must be a finite number >= 0 (got ", f.violation_beta.value_or(0), "; leave it out for the task's)");
 }
 
+// Help text of --methods: the initializers registered when the tool started (a user's included),
+// each with what it proposes and whether it reads a model.
+std::string methods_option_help_text() {
+  std::string h = "comma-separated initializers:";
+  for (const std::string& name : miso::registered_initializer_names()) {
+    const miso::InitializerEntry& e = miso::find_initializer(name);
+    const int k1 = miso::initializer_candidates(e, 1), k2 = miso::initializer_candidates(e, 2);
+    h += "\n  " + name + (e.description.empty() ? "" : ": " + e.description) + " (" +
+         (k1 == k2 ? std::to_string(k1) + (k1 == 1 ? " candidate" : " candidates")
+                    : std::string(e.with_warm_start ? "K + 1" : "K") + " candidates") +
+         (e.model.empty() ? "" : ", model " + e.model) + ")";
+  }
+  return h;
+}
+
 std::vector<std::string> split(const std::string& s) {
   std::vector<std::string> out;
   size_t a = 0;
@@ -91,8 +107,8 @@ std::vector<std::string> split(const std::string& s) {
 
 MISO_COMMAND(
     "eval",
-    "Evaluate initializers: warm-start, warm-start-perturb, regression, regression-perturb, multi-output, ensemble, "
-    "miso-pd, miso-wta, miso-mix, miso-{pd,wta,mix}-star (the warm start added as candidate 0), oracle. Reports "
+    "Evaluate initializers (--methods: the registered ones, see miso/initializer.hpp; *-star adds the warm start as "
+    "candidate 0). Reports "
     "mean +- SE of the optimizer's objective (one-off: over instances of warm-start test episodes; sequential: over "
     "episodes), the share of instances not worse than the warm start, and how often each candidate was selected. "
     "Under `mpirun -np N` the episodes are split into one block per rank; rank 0 prints and writes the merged report.",
@@ -101,7 +117,7 @@ MISO_COMMAND(
       sub.add_option("--task", f->task, ::miso::tools::task_option_help())->required();
       sub.add_option("--setting", f->setting, "one-off | sequential")->capture_default_str();
       sub.add_option("--mode", f->mode, "single | multiple")->capture_default_str();
-      sub.add_option("--methods", f->methods, "comma-separated methods")->capture_default_str();
+      sub.add_option("--methods", f->methods, methods_option_help_text())->capture_default_str();
       sub.add_option("--K", f->K, "candidates per method")->capture_default_str();
       sub.add_option("--K-sweep", f->k_sweep, "evaluate at each K (comma separated) and plot cost vs K")->delimiter(',');
       sub.add_option("--models", f->models, "model directory (<dir>/<task>/<method>[-K<K>].safetensors); default: the bundled models");

@@ -11,6 +11,7 @@
 
 #include "miso/atomic_file.hpp"
 #include "miso/error.hpp"
+#include "miso/initializer.hpp"
 #include "report/format.hpp"
 
 namespace miso::report::paper {
@@ -85,6 +86,8 @@ const std::vector<std::string>& modes() {
   static const std::vector<std::string> m{"single", "multiple"};
   return m;
 }
+// The paper's methods: the built-in initializers (miso/initializer.hpp) in its tables' order; a
+// program's own initializers have no row in the paper's tables.
 const std::vector<std::string>& all_methods() {
   static const std::vector<std::string> m{"warm-start",   "warm-start-perturb", "regression",    "regression-perturb",
                                           "multi-output", "ensemble",           "miso-pd",       "miso-wta",
@@ -96,8 +99,9 @@ const std::vector<std::string>& sweep_tasks() {
   static const std::vector<std::string> t{"cartpole", "driving"};
   return t;
 }
+// One candidate whatever K is (warm-start, regression, oracle): single and multiple optimizers agree.
 bool single_candidate(const std::string& method) {
-  return method == "warm-start" || method == "regression" || method == "oracle";
+  return has_initializer(method) && initializer_candidates(find_initializer(method), 2) == 1;
 }
 std::string main_name(const std::string& task, const std::string& setting, const std::string& mode) {
   return task + "_" + setting + "_" + mode;

@@ -29,3 +29,17 @@ add_dependencies(eval_episode_block_test miso)
 # python_free_tools/paper_scale/run.sh across two "sessions" (CPU backend, small data): equals an uninterrupted run.
 add_test(NAME paper_scale_pipeline COMMAND ${CMAKE_CURRENT_LIST_DIR}/paper_scale_pipeline_test.sh $<TARGET_FILE:miso> ${CMAKE_SOURCE_DIR})
 set_tests_properties(paper_scale_pipeline PROPERTIES TIMEOUT 600)
+# A program's own initializer through the tool (miso/initializer.hpp): listed by `eval --help`, run by
+# `eval --methods` beside a built-in; an unknown method's error lists every registered initializer.
+add_executable(miso_user_initializer_tool ${CMAKE_CURRENT_LIST_DIR}/user_initializer_tool.cpp)
+target_link_libraries(miso_user_initializer_tool PRIVATE "$<LINK_LIBRARY:WHOLE_ARCHIVE,miso_tool>")
+set_target_properties(miso_user_initializer_tool PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+add_test(NAME user_initializer_cli_help COMMAND miso_user_initializer_tool eval --help)
+set_tests_properties(user_initializer_cli_help PROPERTIES PASS_REGULAR_EXPRESSION "user-zero-star: all-zero controls")
+add_test(NAME user_initializer_cli_eval COMMAND miso_user_initializer_tool eval --task cartpole
+         --methods warm-start,user-zero-star --mode multiple --K 2 --episodes 1 --steps 3)
+set_tests_properties(user_initializer_cli_eval PROPERTIES PASS_REGULAR_EXPRESSION "user-zero-star +2 ")
+add_test(NAME cli_unknown_method_lists_initializers COMMAND miso_user_initializer_tool eval --task cartpole
+         --methods warm-start,no-such-method --K 2 --episodes 1 --steps 2)
+set_tests_properties(cli_unknown_method_lists_initializers PROPERTIES
+                     PASS_REGULAR_EXPRESSION "unknown method 'no-such-method' \\(registered initializers: warm-start, .*, oracle, user-zero-star\\)")

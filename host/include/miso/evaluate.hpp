@@ -18,9 +18,10 @@ enum class Setting { OneOff, Sequential };
 Setting parse_setting(const std::string& s);  //!< "one-off" | "sequential"
 std::string setting_name(Setting s);
 
-//! Method names: warm-start, warm-start-perturb, regression, regression-perturb, multi-output,
-//! ensemble, miso-pd, miso-wta, miso-mix, miso-pd-star, miso-wta-star, miso-mix-star, oracle.
-const std::vector<std::string>& method_names();
+//! Method names: the registered initializers (miso/initializer.hpp), built-ins first: warm-start,
+//! warm-start-perturb, regression, regression-perturb, multi-output, ensemble, miso-pd, miso-wta,
+//! miso-mix, miso-pd-star, miso-wta-star, miso-mix-star, oracle; then the program's own.
+std::vector<std::string> method_names();
 
 struct EvalOptions {
   std::string task = "cartpole";
@@ -61,7 +62,8 @@ struct EvalReport {
 //! <dir>/<task>/<name>.safetensors (name: regression, ensemble, multi-output, miso-pd, miso-wta, miso-mix).
 std::string model_path(const std::string& dir, const std::string& task, const std::string& name, int K);
 
-//! Runs every method. Throws miso::Error on an unknown method or a missing/mismatched model, and
+//! Runs every method (EvalOptions::methods, names of registered initializers). Throws miso::Error
+//! on an unknown method (listing the registered ones) or a missing/mismatched model, and
 //! if a MISO* method ever ends worse than the warm start on an instance (the guarantee is asserted).
 EvalReport run_eval(const EvalOptions& options);
 

@@ -179,6 +179,15 @@ std::vector<std::string> registered_initializer_names() {
   return v;
 }
 
+std::vector<std::string> builtin_initializer_names() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> v;
+    for (const auto& e : builtin_initializer_entries()) v.push_back(e.name);
+    return v;
+  }();
+  return names;
+}
+
 std::string registered_initializer_list() {
   Registry& r = registry();
   std::lock_guard<std::mutex> lock(r.mu);

@@ -89,10 +89,7 @@ const std::vector<std::string>& modes() {
 // The paper's methods: the built-in initializers (miso/initializer.hpp) in its tables' order; a
 // program's own initializers have no row in the paper's tables.
 const std::vector<std::string>& all_methods() {
-  static const std::vector<std::string> m{"warm-start",   "warm-start-perturb", "regression",    "regression-perturb",
-                                          "multi-output", "ensemble",           "miso-pd",       "miso-wta",
-                                          "miso-mix",     "miso-pd-star",       "miso-wta-star", "miso-mix-star",
-                                          "oracle"};
+  static const std::vector<std::string> m = builtin_initializer_names();
   return m;
 }
 const std::vector<std::string>& sweep_tasks() {

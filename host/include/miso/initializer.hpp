@@ -83,6 +83,7 @@ const InitializerEntry& find_initializer(const std::string& name);
 bool has_initializer(const std::string& name);
 std::vector<std::string> registered_initializer_names();  //!< in registration order (built-ins first)
 std::string registered_initializer_list();                //!< "warm-start, warm-start-perturb, ..." for messages
+std::vector<std::string> builtin_initializer_names();     //!< the paper's methods, in its tables' order
 
 //! Candidates the entry's proposer returns per problem at this K (0, 1 or K).
 int initializer_proposals(const InitializerEntry& e, int K);

@@ -74,6 +74,7 @@ TEST(Initializers, BuiltinTableIsThePapersMethodsInOrder) {
                                           "oracle"};
   const auto names = registered_initializer_names();
   ASSERT_GE(names.size(), builtins.size());
+  EXPECT_EQ(builtin_initializer_names(), builtins);
   EXPECT_EQ(std::vector<std::string>(names.begin(), names.begin() + builtins.size()), builtins);
   EXPECT_EQ(initializer_candidates(find_initializer("warm-start"), 32), 1);
   EXPECT_EQ(initializer_candidates(find_initializer("regression"), 32), 1);

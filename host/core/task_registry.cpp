@@ -2,9 +2,7 @@
 // registrars: the linker drops them from static libraries), then whatever the program registers.
 #include "miso/task_registry.hpp"
 
-#include <deque>
-#include <mutex>
-
+#include "host/core/named_registry.hpp"
 #include "miso/error.hpp"
 
 namespace miso {
@@ -12,11 +10,6 @@ namespace miso {
 std::vector<TaskEntry> builtin_task_entries();  // host/tasks/builtin_tasks.cpp
 
 namespace {
-
-struct Registry {
-  std::mutex mu;
-  std::deque<TaskEntry> entries;  // a deque: references handed out stay valid as it grows
-};
 
 void check_entry(const TaskEntry& e) {
   MISO_CHECK(!e.name.empty(), "register_task: the task name is empty");
@@ -36,75 +29,32 @@ void check_entry(const TaskEntry& e) {
   MISO_CHECK(e.traits.learning_rate > 0, "register_task '", e.name, "': learning_rate must be > 0");
 }
 
-TaskEntry* find_locked(Registry& r, const std::string& name) {
-  for (auto& e : r.entries)
-    if (e.name == name) return &e;
-  return nullptr;
-}
-
-std::string names_locked(const Registry& r) {
-  std::string s;
-  for (const auto& e : r.entries) s += (s.empty() ? "" : ", ") + e.name;
-  return s;
-}
-
-Registry& registry() {
-  static Registry r;
-  static std::once_flag builtins;
-  std::call_once(builtins, [] {
-    for (auto& e : builtin_task_entries()) {
-      check_entry(e);
-      r.entries.push_back(std::move(e));
-    }
-  });
+host::NamedRegistry<TaskEntry>& registry() {
+  static host::NamedRegistry<TaskEntry> r(builtin_task_entries(), check_entry);
   return r;
 }
 
 }  // namespace
 
-void register_task(TaskEntry entry) {
-  check_entry(entry);
-  Registry& r = registry();
-  std::lock_guard<std::mutex> lock(r.mu);
-  MISO_CHECK(find_locked(r, entry.name) == nullptr, "register_task: a task called '", entry.name,
-             "' is already registered");
-  r.entries.push_back(std::move(entry));
-}
+void register_task(TaskEntry entry) { registry().add(std::move(entry), "register_task: a task"); }
 
 const TaskEntry& find_task(const std::string& name) {
-  Registry& r = registry();
-  std::lock_guard<std::mutex> lock(r.mu);
-  if (const TaskEntry* e = find_locked(r, name)) return *e;
-  throw Error("unknown task '" + name + "' (registered: " + names_locked(r) + ")");
+  if (const TaskEntry* e = registry().find(name)) return *e;
+  throw Error("unknown task '" + name + "' (registered: " + registry().name_list() + ")");
 }
 
-bool has_task(const std::string& name) {
-  Registry& r = registry();
-  std::lock_guard<std::mutex> lock(r.mu);
-  return find_locked(r, name) != nullptr;
-}
+bool has_task(const std::string& name) { return registry().find(name) != nullptr; }
 
-std::vector<std::string> registered_task_names() {
-  Registry& r = registry();
-  std::lock_guard<std::mutex> lock(r.mu);
-  std::vector<std::string> v;
-  for (const auto& e : r.entries) v.push_back(e.name);
-  return v;
-}
+std::vector<std::string> registered_task_names() { return registry().names(); }
 
-std::string registered_task_list() {
-  Registry& r = registry();
-  std::lock_guard<std::mutex> lock(r.mu);
-  return names_locked(r);
-}
+std::string registered_task_list() { return registry().name_list(); }
 
 void set_cuda_solve(const std::string& name, TaskSolveFn<float> f, TaskSolveFn<double> d) {
-  Registry& r = registry();
-  std::lock_guard<std::mutex> lock(r.mu);
-  TaskEntry* e = find_locked(r, name);
-  MISO_CHECK(e != nullptr, "set_cuda_solve: register task '", name, "' (miso::register_task) before its CUDA solve");
-  e->cuda_solve_f = f;
-  e->cuda_solve_d = d;
+  const bool found = registry().update(name, [&](TaskEntry& e) {
+    e.cuda_solve_f = f;
+    e.cuda_solve_d = d;
+  });
+  MISO_CHECK(found, "set_cuda_solve: register task '", name, "' (miso::register_task) before its CUDA solve");
 }
 
 }  // namespace miso

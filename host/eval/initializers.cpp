@@ -3,10 +3,9 @@
 // drops them from static libraries), then whatever the program registers.
 #include "miso/initializer.hpp"
 
-#include <deque>
 #include <memory>
-#include <mutex>
 
+#include "host/core/named_registry.hpp"
 #include "kernels/common/philox.hpp"
 #include "miso/error.hpp"
 #include "miso/evaluate.hpp"
@@ -102,11 +101,6 @@ std::vector<InitializerEntry> builtin_initializer_entries() {
   return v;
 }
 
-struct Registry {
-  std::mutex mu;
-  std::deque<InitializerEntry> entries;  // a deque: references handed out stay valid as it grows
-};
-
 void check_entry(const InitializerEntry& e) {
   MISO_CHECK(!e.name.empty(), "register_initializer: the name is empty");
   for (char c : e.name)
@@ -123,61 +117,25 @@ void check_entry(const InitializerEntry& e) {
   }
 }
 
-InitializerEntry* find_locked(Registry& r, const std::string& name) {
-  for (auto& e : r.entries)
-    if (e.name == name) return &e;
-  return nullptr;
-}
-
-std::string names_locked(const Registry& r) {
-  std::string s;
-  for (const auto& e : r.entries) s += (s.empty() ? "" : ", ") + e.name;
-  return s;
-}
-
-Registry& registry() {
-  static Registry r;
-  static std::once_flag builtins;
-  std::call_once(builtins, [] {
-    for (auto& e : builtin_initializer_entries()) {
-      check_entry(e);
-      r.entries.push_back(std::move(e));
-    }
-  });
+host::NamedRegistry<InitializerEntry>& registry() {
+  static host::NamedRegistry<InitializerEntry> r(builtin_initializer_entries(), check_entry);
   return r;
 }
 
 }  // namespace
 
 void register_initializer(InitializerEntry entry) {
-  check_entry(entry);
-  Registry& r = registry();
-  std::lock_guard<std::mutex> lock(r.mu);
-  MISO_CHECK(find_locked(r, entry.name) == nullptr, "register_initializer: an initializer called '", entry.name,
-             "' is already registered");
-  r.entries.push_back(std::move(entry));
+  registry().add(std::move(entry), "register_initializer: an initializer");
 }
 
 const InitializerEntry& find_initializer(const std::string& name) {
-  Registry& r = registry();
-  std::lock_guard<std::mutex> lock(r.mu);
-  if (const InitializerEntry* e = find_locked(r, name)) return *e;
-  throw Error("unknown method '" + name + "' (registered initializers: " + names_locked(r) + ")");
+  if (const InitializerEntry* e = registry().find(name)) return *e;
+  throw Error("unknown method '" + name + "' (registered initializers: " + registry().name_list() + ")");
 }
 
-bool has_initializer(const std::string& name) {
-  Registry& r = registry();
-  std::lock_guard<std::mutex> lock(r.mu);
-  return find_locked(r, name) != nullptr;
-}
+bool has_initializer(const std::string& name) { return registry().find(name) != nullptr; }
 
-std::vector<std::string> registered_initializer_names() {
-  Registry& r = registry();
-  std::lock_guard<std::mutex> lock(r.mu);
-  std::vector<std::string> v;
-  for (const auto& e : r.entries) v.push_back(e.name);
-  return v;
-}
+std::vector<std::string> registered_initializer_names() { return registry().names(); }
 
 std::vector<std::string> builtin_initializer_names() {
   static const std::vector<std::string> names = [] {
@@ -188,10 +146,6 @@ std::vector<std::string> builtin_initializer_names() {
   return names;
 }
 
-std::string registered_initializer_list() {
-  Registry& r = registry();
-  std::lock_guard<std::mutex> lock(r.mu);
-  return names_locked(r);
-}
+std::string registered_initializer_list() { return registry().name_list(); }
 
 }  // namespace miso

@@ -4,7 +4,13 @@ include(GoogleTest)
 add_library(miso_test_common INTERFACE)
 target_include_directories(miso_test_common INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(miso_test_common INTERFACE miso_host GTest::gtest GTest::gtest_main)
-target_compile_definitions(miso_test_common INTERFACE MISO_FIXTURES_DIR="${CMAKE_SOURCE_DIR}/../shared/fixtures")
+# The reference implementations' fixtures live beside the checkout (../shared/fixtures); a clone elsewhere
+# names them with -DMISO_FIXTURES_DIR=<path>.
+set(MISO_FIXTURES_DIR "${CMAKE_SOURCE_DIR}/../shared/fixtures" CACHE PATH "folder of the reference fixtures (../shared/fixtures)")
+if(NOT EXISTS "${MISO_FIXTURES_DIR}")
+  message(WARNING "MISO_FIXTURES_DIR '${MISO_FIXTURES_DIR}' does not exist: the fixture tests will fail (set -DMISO_FIXTURES_DIR=<path to shared/fixtures>)")
+endif()
+target_compile_definitions(miso_test_common INTERFACE MISO_FIXTURES_DIR="${MISO_FIXTURES_DIR}")
 
 # miso_add_test(name SOURCES...): one test executable, every TEST discovered by ctest.
 function(miso_add_test name)

@@ -12,7 +12,7 @@ inline std::string fixture_path(const std::string& name) { return std::string(MI
 
 inline nlohmann::json load_fixture_json(const std::string& name) {
   std::ifstream in(fixture_path(name));
-  if (!in) throw std::runtime_error("cannot open fixture " + fixture_path(name));
+  if (!in) throw std::runtime_error("cannot open fixture " + fixture_path(name) + " (configure with -DMISO_FIXTURES_DIR=<path to shared/fixtures>)");
   return nlohmann::json::parse(in);
 }
 

@@ -2,7 +2,7 @@
 // kernel and a Thrust one (issue #5 item 6: the card's libraries where they fit; the benchmark
 // bench/cuda/cuda_bench.cpp, BM_cuda_batch_*, says which is faster at which size):
 //   select_min_cost   Λ's MinCost argmin over the K candidates of each of B problems (the reference
-//                     is select_candidate in host/core/solve_task.hpp: ties to the lowest index,
+//                     is select_candidate in miso/solvers/solve_task.hpp: ties to the lowest index,
 //                     a non-finite cost is never chosen, -1 when none is finite);
 //   argmin_histogram  how often each candidate index k < K was selected (the argmin frequencies of
 //                     the experiments; selections outside [0, K) are not counted);

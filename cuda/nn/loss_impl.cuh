@@ -1,6 +1,6 @@
 // Kernels and launcher of the MISO training loss for one task (cuda/nn/loss.h), included by
 // loss_builtin.cu and, for a user's task, by cuda/register_task.cuh. The device twin of
-// host/nn/losses_task.hpp: the same float operations in the same order (the library compiles CUDA
+// miso/nn/losses_task.hpp: the same float operations in the same order (the library compiles CUDA
 // with -fmad=false, so nothing is contracted either), so that it matches the CPU to a few ulps
 // (tests/cuda/loss_test.cpp); only the transcendental functions of the dynamics and tanh differ.
 // One block per problem b, one thread per candidate k (strided when K > kMaxBlock):
@@ -29,7 +29,7 @@ constexpr int kReduceBlock = 256;  // threads of the final reduction
 //! What the loss kernels read, by value.
 struct Args {
   int B = 0, K = 0;
-  int mix = 0, use_state = 0, use_pd = 0, select = 0;  // host/nn/losses_task.hpp's flags
+  int mix = 0, use_state = 0, use_pd = 0, select = 0;  // miso/nn/losses_task.hpp's flags
   double wc = 0, ws = 0, wp = 0, pd_scale = 0;
   const float* y = nullptr;
   const double* u_mean = nullptr;

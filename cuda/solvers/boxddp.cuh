@@ -1,5 +1,5 @@
 // First-order box-DDP for one candidate on the device, one thread: a line-for-line port of
-// host/solvers/boxddp.hpp (the reference; tests/cuda/solvers_test.cpp compares the two on sampled
+// miso/solvers/boxddp.hpp (the reference; tests/cuda/solvers_test.cpp compares the two on sampled
 // problems). Plain fixed-size arrays in registers/local memory instead of Eigen. nvcc only.
 #pragma once
 

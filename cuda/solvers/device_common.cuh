@@ -1,5 +1,5 @@
 // Device-side pieces every GPU solver shares: tiny row-major matrix products, the rollout that
-// defines a candidate's cost (must agree with host::rollout in host/solvers/common.hpp, the
+// defines a candidate's cost (must agree with host::rollout in miso/solvers/common.hpp, the
 // reference), the device wall clock, and the POD views the kernels receive by value.
 // nvcc only.
 #pragma once

@@ -1,5 +1,5 @@
 // iLQR with trust region for one candidate on the device, one thread: a port of
-// host/solvers/ilqr.hpp (the reference; tests/cuda/solvers_test.cpp compares the two). Same
+// miso/solvers/ilqr.hpp (the reference; tests/cuda/solvers_test.cpp compares the two). Same
 // recursion, term for term (see the reference's comment for the math); plain arrays. nvcc only.
 #pragma once
 

@@ -1,4 +1,4 @@
-// MPPI for one candidate on the device: a port of host/solvers/mppi.hpp (the reference; the math
+// MPPI for one candidate on the device: a port of miso/solvers/mppi.hpp (the reference; the math
 // and the noise mapping are documented there). The noise comes from the same Philox mapping
 // (mppi_standard_normal), so CPU and GPU draw the same ε for the same seed. Nothing of size
 // samples x H x NU is stored: ε̃ is recomputed from the counter when the weighted sum is formed;

@@ -1,7 +1,7 @@
 // Host side of the CUDA solve (cuda/solvers/solve.h): options -> POD, task dispatch, the reused
 // workspace (one device allocation carved into named arrays, grown only when (B, K, samples) grow),
 // upload / launch / download, and the registration behind Backend::Cuda (the task registry's CUDA slots).
-// Results must agree with host/core/solve_task.hpp to float tolerance (tests/cuda/solvers_test.cpp).
+// Results must agree with miso/solvers/solve_task.hpp to float tolerance (tests/cuda/solvers_test.cpp).
 #include "cuda/solvers/solve.h"
 
 #include <cmath>

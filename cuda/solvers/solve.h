@@ -1,5 +1,5 @@
 // The CUDA backend's solve: the same contract as miso::solve (host/include/miso/solve.hpp, whose
-// CPU driver host/core/solve_task.hpp is the reference), B x K candidates per launch. Two layers:
+// CPU driver miso/solvers/solve_task.hpp is the reference), B x K candidates per launch. Two layers:
 // solve() takes host arrays like the CPU API (it owns a workspace sized once per (B, K, samples)
 // and reused), launch_solve() runs on device arrays only, so a caller can feed it from the fused
 // Transformer forward and capture both in one CUDA graph. g++-readable: no __global__ here.

@@ -1,5 +1,5 @@
 // Kernels and launcher of the CUDA solve for one task (included by solve_<task>.cu, which
-// instantiate it): the device counterpart of host/core/solve_task.hpp (the reference): initial
+// instantiate it): the device counterpart of miso/solvers/solve_task.hpp (the reference): initial
 // rollouts, Λ (argmin of J or J + β·violation, ties to the lowest index, non-finite never chosen),
 // refinement by box-DDP / MPPI / iLQR, divergence fallback. nvcc only.
 #pragma once

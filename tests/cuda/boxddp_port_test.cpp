@@ -1,5 +1,5 @@
 // The device box-DDP's code (cuda/solvers/boxddp.cuh) compiled for the host against the CPU
-// reference (host/solvers/boxddp.hpp, Eigen), on every task, with no GPU: CI checks here that the
+// reference (miso/solvers/boxddp.hpp, Eigen), on every task, with no GPU: CI checks here that the
 // port is the same algorithm (double: every candidate within 1e-7 abs + 1e-6 rel on J, controls,
 // states, same iteration counts). In float the two differ only in the summation order of the
 // small products, and box-DDP's active set turns that into large differences on a few

@@ -1,4 +1,4 @@
-// The GPU MISO loss (cuda/nn/loss.h) against the CPU loss (host/nn/losses_task.hpp) on every
+// The GPU MISO loss (cuda/nn/loss.h) against the CPU loss (miso/nn/losses_task.hpp) on every
 // built-in task, loss kind, with and without the state loss, for several (B, K): the terms, dy
 // (standardized outputs in, the trainer's de-standardization and gradient scaling applied to the CPU
 // side), the per-candidate values and the WTA selection; plus the registration and argument errors.
@@ -15,7 +15,7 @@
 
 #include "cuda/common/buffer.h"
 #include "cuda/device_info.h"
-#include "host/nn/losses_task.hpp"
+#include "miso/nn/losses_task.hpp"
 #include "host/nn/scaler.hpp"
 #include "miso/error.hpp"
 #include "miso/tasks.hpp"

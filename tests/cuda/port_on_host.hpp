@@ -1,6 +1,6 @@
 // The device box-DDP (cuda/solvers/boxddp.cuh, one thread's version) compiled as host code: the
 // same operations in the same order as the GPU kernel, on the CPU. It separates the two sources of
-// GPU-vs-CPU float differences in the parity tests: the host port vs Eigen (host/solvers/boxddp.hpp)
+// GPU-vs-CPU float differences in the parity tests: the host port vs Eigen (miso/solvers/boxddp.hpp)
 // differ only in the summation order of the small matrix products; the GPU vs the host port only
 // in the device's float sin/cos/tan/exp (a few ulps; both are built without FMA contraction:
 // -fmad=false, -ffp-contract=off).

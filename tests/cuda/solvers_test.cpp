@@ -1,4 +1,4 @@
-// The CUDA solve (cuda/solvers/) against the CPU solve (host/core/solve_task.hpp, the reference) on
+// The CUDA solve (cuda/solvers/) against the CPU solve (miso/solvers/solve_task.hpp, the reference) on
 // fresh random problems and candidates per run (the seed is printed on failure): every optimizer,
 // every kernel version, B in {1, 7, 256}, K in {1, 32}, both modes, float and double; the
 // warm-start guarantee on 10 000 instances per task on the GPU; no NaN leaves a kernel (outputs

@@ -38,3 +38,24 @@ target_compile_options(miso_cuda PUBLIC $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxe
 set_target_properties(miso_cuda PROPERTIES CUDA_SEPARABLE_COMPILATION OFF POSITION_INDEPENDENT_CODE ON)
 set_target_properties(miso_cuda PROPERTIES EXPORT_NAME cuda)
 add_library(miso::cuda ALIAS miso_cuda)
+
+# The NCCL gradient sum of data-parallel training over MPI ranks (make_nccl_allreduce, declared in
+# host/dist/allreduce.hpp): dist/nccl_allreduce.cpp, compiled by g++ against CUDA's runtime API and
+# NCCL headers (no kernels) into miso_dist, where MPI, nccl.h and libnccl are found. Without it
+# miso_dist keeps its stub (host/dist/allreduce.cpp), which says so.
+set(MISO_WITH_NCCL OFF)
+if(MISO_WITH_MPI)
+  find_path(MISO_NCCL_INCLUDE_DIR nccl.h HINTS ${CUDAToolkit_INCLUDE_DIRS} ${CUDAToolkit_LIBRARY_ROOT}/include)
+  find_library(MISO_NCCL_LIBRARY nccl HINTS ${CUDAToolkit_LIBRARY_DIR} ${CUDAToolkit_LIBRARY_ROOT}/lib
+               ${CUDAToolkit_LIBRARY_ROOT}/lib64)
+  if(MISO_NCCL_INCLUDE_DIR AND MISO_NCCL_LIBRARY)
+    set(MISO_WITH_NCCL ON)
+  endif()
+endif()
+if(MISO_WITH_NCCL)
+  target_sources(miso_dist PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/dist/nccl_allreduce.cpp)
+  target_include_directories(miso_dist PRIVATE ${MISO_NCCL_INCLUDE_DIR})
+  target_link_libraries(miso_dist PUBLIC CUDA::cudart ${MISO_NCCL_LIBRARY})
+  target_compile_definitions(miso_dist PUBLIC MISO_HAVE_NCCL=1)
+endif()
+message(STATUS "miso: NCCL gradient sum ${MISO_WITH_NCCL}")

@@ -1,6 +1,6 @@
 // Gradient sums for data-parallel training: one interface, an MPI implementation (MPI_Allreduce on
-// host memory, for CPU ranks) and an NCCL one (ncclAllReduce on the GPU of each rank; built only with
-// MISO_HAVE_NCCL). Both sum in place over every rank of the world; the float sum's order is the
+// host memory, for CPU ranks) and an NCCL one (ncclAllReduce on the GPU of each rank, in
+// cuda/dist/nccl_allreduce.cpp; built only with MISO_HAVE_NCCL). Both sum in place over every rank of the world; the float sum's order is the
 // library's, so results equal one rank's up to float reduction order.
 #pragma once
 

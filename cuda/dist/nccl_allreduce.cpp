@@ -1,7 +1,8 @@
-// make_nccl_allreduce (allreduce.hpp): one GPU per rank, an NCCL communicator over all ranks whose
-// unique id rank 0 makes and broadcasts over MPI. The CPU trainer's gradients live in host memory, so
-// each sum stages them through one device buffer (allocated once, grown when needed). Compiled by g++
-// against CUDA's runtime API and NCCL headers only (no kernels), and only where both are found.
+// make_nccl_allreduce (host/dist/allreduce.hpp): one GPU per rank, an NCCL communicator over all
+// ranks whose unique id rank 0 makes and broadcasts over MPI. The CPU trainer's gradients live in
+// host memory, so each sum stages them through one device buffer (allocated once, grown when
+// needed). Compiled by g++ against CUDA's runtime API and NCCL headers only (no kernels), into
+// miso_dist, where the CUDA backend is built and MPI and NCCL are found (cuda/CMakeLists.txt).
 #include <cuda_runtime_api.h>
 #include <nccl.h>
 

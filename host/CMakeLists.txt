@@ -2,7 +2,7 @@
 # <module>/sources.cmake, explicitly (no GLOB). The CPU solvers are header-only templates in the
 # public tree (include/miso/solvers/: miso/register_task.hpp instantiates them for a user's task).
 set(MISO_HOST_SOURCES)
-foreach(module core tasks nn io eval datagen)
+foreach(module core tasks nn io eval datagen planner)
   include(${CMAKE_CURRENT_SOURCE_DIR}/${module}/sources.cmake)
 endforeach()
 

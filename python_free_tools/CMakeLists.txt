@@ -3,7 +3,7 @@
 # can register them and run the same tool (include/miso/tool.hpp, examples/unicycle/).
 # Subcommands register themselves from static objects, so the library is linked whole-archive.
 set(MISO_TOOL_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/tool_main.cpp ${CMAKE_CURRENT_SOURCE_DIR}/solver_cli.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/plot/svg.cpp ${CMAKE_CURRENT_SOURCE_DIR}/bundled_models.cpp)
+  ${CMAKE_CURRENT_SOURCE_DIR}/backend_cli.cpp ${CMAKE_CURRENT_SOURCE_DIR}/plot/svg.cpp ${CMAKE_CURRENT_SOURCE_DIR}/bundled_models.cpp)
 include(${CMAKE_CURRENT_SOURCE_DIR}/commands/sources.cmake)
 add_library(miso_tool STATIC ${MISO_TOOL_SOURCES})
 target_include_directories(miso_tool

@@ -19,7 +19,7 @@ function(miso_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
 endfunction()
 
-foreach(module core tasks solvers nn io eval datagen dist)
+foreach(module core tasks solvers nn io eval datagen planner dist)
   include(${CMAKE_CURRENT_SOURCE_DIR}/host/${module}/tests.cmake)
 endforeach()
 include(${CMAKE_CURRENT_SOURCE_DIR}/python_free_tools/tests.cmake)

@@ -15,6 +15,8 @@ Backend parse_backend(const std::string& name) {
   throw Error("unknown backend '" + name + "' (expected cpu or cuda)");
 }
 
+std::string backend_name(Backend b) { return b == Backend::Cuda ? "cuda" : "cpu"; }
+
 template <class S>
 static void validate_batch(const ProblemBatch<S>& pb, const TaskShape& sh) {
   MISO_CHECK(pb.B >= 1, "problem batch: B must be >= 1 (got ", pb.B, ")");

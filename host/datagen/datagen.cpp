@@ -37,8 +37,10 @@ nlohmann::json solver_json(const SolverOptions& o) {
 
 // What a partial file must agree with to be resumed.
 nlohmann::json config_json(const DatagenOptions& o, int steps) {
-  return {{"task", o.task}, {"seed_begin", o.seed_begin}, {"seed_end", o.seed_end}, {"steps", steps},
+  nlohmann::json j = {{"task", o.task}, {"seed_begin", o.seed_begin}, {"seed_end", o.seed_end}, {"steps", steps},
           {"online", solver_json(o.online)}, {"oracle", solver_json(o.oracle)}};
+  if (o.backend != Backend::Cpu) j["backend"] = backend_name(o.backend);  // the CPU: no key (older partial files resume)
+  return j;
 }
 
 // Pass 1 + pass 2 for episodes [s0, s1): rows in (episode, step) order.
@@ -54,7 +56,8 @@ io::Dataset generate_chunk(const DatagenOptions& o, std::uint64_t s0, std::uint6
   so.episodes = E;
   so.first_seed = s0;
   so.steps = steps;
-  so.solver = o.online;
+  so.planner.online = o.online;  // the warm start alone (the planner's default initializer)
+  so.planner.backend = o.backend;
   so.on_step = [&](const StepInput& in, const SolveResult<float>&) {
     const size_t row = static_cast<size_t>(in.episode) * steps + in.step;  // each row written by one thread
     std::copy(in.x0, in.x0 + NX, d.current_state.begin() + row * NX);
@@ -75,7 +78,13 @@ io::Dataset generate_chunk(const DatagenOptions& o, std::uint64_t s0, std::uint6
   pb.ids.resize(pb.B);
   // MPPI noise for the oracle: keyed by (episode, step) like pass 1, xor-ed so the two passes draw different streams.
   for (int i = 0; i < pb.B; ++i) pb.ids[i] = step_stream_id(static_cast<std::uint64_t>(d.episode[i]), static_cast<int>(d.step[i])) ^ 0x5bd1e995u;
-  const SolveResult<float> r = solve<float>(pb, d.warm_start_input_trajectory.data(), 1, o.oracle, Mode::Single);
+  PlannerOptions oracle;  // the warm start alone with the oracle's budget
+  oracle.task = o.task;
+  oracle.initializer = "oracle";
+  oracle.online = o.online;
+  oracle.oracle = o.oracle;
+  oracle.backend = o.backend;
+  const SolveResult<float> r = Planner(oracle).plan(pb, d.warm_start_input_trajectory.data(), d.warm_start_state_trajectory.data());
   d.input_trajectory = r.controls;
   d.state_trajectory = r.states;
   report.generated += pb.B;

@@ -10,6 +10,7 @@
 
 #include "miso/error.hpp"
 #include "miso/initializer.hpp"
+#include "miso/planner.hpp"
 #include "miso/nn/predictor.hpp"
 #include "miso/progress.hpp"
 #include "miso/sequential.hpp"
@@ -37,10 +38,6 @@ std::string model_path(const std::string& dir, const std::string& task, const st
 
 namespace {
 
-Selection<float> selection_of(const EvalOptions& o) {
-  return violation_selection<float>(o.violation_beta >= 0 ? o.violation_beta : find_task(o.task).traits.violation_beta);
-}
-
 // B instances: x0 (B,NX), reference (B,H+1,NX), warm start (B,H,NU) and (B,H+1,NX), stream ids (B).
 struct Instances {
   int B = 0;
@@ -48,62 +45,21 @@ struct Instances {
   std::vector<std::uint32_t> ids;
 };
 
-// One initializer of this evaluation: its row of the table and its proposer (empty: the warm start alone).
-struct Method {
-  std::string name;
-  const InitializerEntry* entry = nullptr;
-  Proposer propose;
-  bool with_warm_start() const { return entry->with_warm_start; }  // the warm start is candidate 0
-  bool oracle() const { return entry->oracle_budget; }             // solved with the oracle budget
-};
-
-Method make_method(const EvalOptions& o, const std::string& name) {
-  Method m;
-  m.name = name;
-  m.entry = &find_initializer(name);
-  InitializerSetup s;
-  s.task = o.task;
-  s.shape = task_shape(o.task);
-  s.K = o.K;
-  s.models_dir = o.models_dir;
-  s.perturb_sigma = o.perturb_sigma;
-  s.seed = o.seed;
-  m.propose = make_proposer(*m.entry, s);
-  return m;
-}
-
-InitializerInput input_of(const Instances& in) {
-  InitializerInput v;
-  v.B = in.B;
-  v.x0 = in.x0.data();
-  v.reference = in.reference.data();
-  v.ws_controls = in.ws_u.data();
-  v.ws_states = in.ws_x.data();
-  v.ids = in.ids.data();
-  return v;
-}
-
-// The method's own candidates (B, K, H, NU), K its proposals at the evaluation's K.
-std::vector<float> propose(const Method& m, const Instances& in, int K_eval, int H, int NU, int& K) {
-  K = initializer_proposals(*m.entry, K_eval);
-  std::vector<float> c = m.propose(input_of(in));
-  MISO_CHECK(c.size() == static_cast<size_t>(in.B) * K * H * NU, "initializer '", m.name, "' returned ", c.size(),
-             " values, expected B * K * H * NU = ", in.B, " * ", K, " * ", H, " * ", NU);
-  return c;
-}
-
-// Candidates of a method for the instances, the warm start in front for MISO*; the warm start
-// alone for a method that proposes nothing.
-std::vector<float> candidates_for(const Method& m, const Instances& in, int K_eval, int H, int NU, int& K) {
-  if (!m.propose) {
-    K = 1;
-    return in.ws_u;
-  }
-  std::vector<float> c = propose(m, in, K_eval, H, NU, K);
-  if (!m.with_warm_start()) return c;
-  c = with_warm_start_candidate<float>(c, in.B, K, in.ws_u, H, NU);
-  ++K;
-  return c;
+// The planner of one method of this evaluation (its initializer, the evaluation's budgets, mode, Λ, backend).
+PlannerOptions planner_options(const EvalOptions& o, const std::string& initializer) {
+  PlannerOptions p;
+  p.task = o.task;
+  p.initializer = initializer;
+  p.K = o.K;
+  p.models_dir = o.models_dir;
+  p.perturb_sigma = o.perturb_sigma;
+  p.seed = o.seed;
+  p.online = o.online;
+  p.oracle = o.oracle;
+  p.mode = o.mode;
+  p.violation_beta = o.violation_beta;
+  p.backend = o.backend;
+  return p;
 }
 
 ProblemBatch<float> batch_of(const std::string& task, const Instances& in) {
@@ -116,23 +72,17 @@ ProblemBatch<float> batch_of(const std::string& task, const Instances& in) {
   return pb;
 }
 
-// What checking MISO*'s guarantee needs, looked up once per evaluation.
-struct GuaranteeCheck {
-  Selection<float> selection;
-  TaskViolationFn<float> violation;
-  Mode mode;
-  explicit GuaranteeCheck(const EvalOptions& o)
-      : selection(selection_of(o)), violation(find_task(o.task).violation<float>()), mode(o.mode) {}
-};
+// MISO*'s guarantee is checked where the warm start is candidate 0 beside candidates of the initializer's own.
+bool guarantees_warm_start(const Planner& p) { return p.warm_start_is_candidate_0() && p.proposes(); }
 
 // Checks MISO*'s guarantee for one solve against the warm-start candidate (index 0) of that solve.
 // Under a violation selection the guarantee is on Λ's score (multiple mode), not on J alone.
 // episode < 0: a one-off instance.
-void check_guarantee(const Method& m, const SolveResult<float>& r, const float* refs /*(B,H+1,NX)*/, const GuaranteeCheck& g,
-                     int episode = -1, int step = -1) {
-  if (!m.with_warm_start() || !m.propose) return;  // the warm start alone: nothing to check
-  const Selection<float>& selection = g.selection;
-  const TaskViolationFn<float> violation = g.violation;
+void check_guarantee(const Planner& p, const SolveResult<float>& r, const float* refs /*(B,H+1,NX)*/, int episode = -1,
+                     int step = -1) {
+  if (!guarantees_warm_start(p)) return;
+  const Selection<float>& selection = p.selection();
+  const TaskViolationFn<float> violation = find_task(p.options().task).violation<float>();
   const size_t per_u = static_cast<size_t>(r.H) * r.nu, per_x = static_cast<size_t>(r.H + 1) * r.nx;
   auto score = [&](int b, size_t i) {
     if (selection.kind == Selection<float>::Kind::MinCost) return double(r.cost[i]);
@@ -141,9 +91,9 @@ void check_guarantee(const Method& m, const SolveResult<float>& r, const float* 
   };
   for (int b = 0; b < r.B; ++b) {
     const size_t sel = static_cast<size_t>(b) * r.K + r.selected[b], ws = static_cast<size_t>(b) * r.K;
-    const bool ok = g.mode == Mode::Multiple ? score(b, sel) <= score(b, ws)
+    const bool ok = p.options().mode == Mode::Multiple ? score(b, sel) <= score(b, ws)
                     : selection.kind != Selection<float>::Kind::MinCost || r.initial_cost[sel] <= r.initial_cost[ws];
-    MISO_CHECK(ok, m.name, ": the warm-start guarantee failed at ",
+    MISO_CHECK(ok, p.initializer().name, ": the warm-start guarantee failed at ",
                episode < 0 ? std::string("one-off")
                            : "sequential step " + std::to_string(step) + " of episode " + std::to_string(episode),
                " instance ", b, " (selected ", r.cost[sel], " vs warm start ", r.cost[ws], "): this is a bug");
@@ -163,7 +113,8 @@ EvalRow finish_row(const std::string& name, int K, std::vector<double> values, c
   return row;
 }
 
-// The one-off instances: every step of warm-start closed-loop test episodes.
+// The one-off instances: every step of warm-start closed-loop test episodes (the online budget,
+// on the evaluation's backend).
 Instances logged_instances(const EvalOptions& o, const TaskShape& sh) {
   SequentialOptions so;
   so.task = o.task;
@@ -171,7 +122,9 @@ Instances logged_instances(const EvalOptions& o, const TaskShape& sh) {
   so.first_seed = o.first_seed;
   so.steps = o.steps;
   so.plant = o.plant;
-  so.solver = o.online;
+  so.planner = planner_options(o, "warm-start");
+  so.planner.mode = Mode::Single;
+  so.planner.violation_beta = -1;
   so.progress = o.progress;
   const int steps = o.steps > 0 ? o.steps : default_episode_steps(o.task);
   const int NX = sh.nx, NU = sh.nu, H = sh.horizon;
@@ -194,60 +147,40 @@ Instances logged_instances(const EvalOptions& o, const TaskShape& sh) {
   return in;
 }
 
-std::vector<EvalRow> eval_one_off(const EvalOptions& o, std::vector<Method>& methods, const TaskShape& sh) {
+std::vector<EvalRow> eval_one_off(const EvalOptions& o, const std::vector<Planner>& planners, const Planner& warm_start,
+                                  const TaskShape& sh) {
   const Instances in = logged_instances(o, sh);
   const ProblemBatch<float> pb = batch_of(o.task, in);
-  const Selection<float> selection = selection_of(o);
-  const GuaranteeCheck guarantee(o);
-  const auto ws_result = solve<float>(pb, in.ws_u.data(), 1, o.online, o.mode, selection);
+  const auto ws_result = warm_start.plan(pb, in.ws_u.data(), in.ws_x.data());
   std::vector<EvalRow> rows;
-  for (const Method& m : methods) {
-    int K = 0;
-    const std::vector<float> c = candidates_for(m, in, o.K, sh.horizon, sh.nu, K);
-    const auto r = solve<float>(pb, c.data(), K, m.oracle() ? o.oracle : o.online, o.mode, selection);
-    check_guarantee(m, r, pb.reference.data(), guarantee);
+  for (const Planner& p : planners) {
+    const auto r = p.plan(pb, in.ws_u.data(), in.ws_x.data());
+    check_guarantee(p, r, pb.reference.data());
     std::vector<double> values(in.B);
-    std::vector<int> counts(K, 0);
+    std::vector<int> counts(r.K, 0);
     long long not_worse = 0;
     for (int b = 0; b < in.B; ++b) {
       values[b] = r.selected_cost(b);
       ++counts[r.selected[b]];
       not_worse += r.selected_cost(b) <= ws_result.selected_cost(b);
     }
-    rows.push_back(finish_row(m.name, K, std::move(values), counts, in.B, not_worse));
-    if (o.progress) std::fprintf(stderr, "eval %s one-off: %s done\n", o.task.c_str(), m.name.c_str());
+    rows.push_back(finish_row(p.initializer().name, r.K, std::move(values), counts, in.B, not_worse));
+    if (o.progress) std::fprintf(stderr, "eval %s one-off: %s done\n", o.task.c_str(), p.initializer().name.c_str());
   }
   return rows;
 }
 
-std::vector<EvalRow> eval_sequential(const EvalOptions& o, std::vector<Method>& methods, const TaskShape& sh) {
+std::vector<EvalRow> eval_sequential(const EvalOptions& o, const std::vector<Planner>& planners, const Planner& warm_start,
+                                     const TaskShape& sh) {
   std::vector<EvalRow> rows;
-  const Selection<float> selection = selection_of(o);
-  const GuaranteeCheck guarantee(o);
-  for (const Method& m : methods) {
+  for (const Planner& p : planners) {
     SequentialOptions so;
     so.task = o.task;
     so.episodes = o.episodes;
     so.first_seed = o.first_seed;
     so.steps = o.steps;
     so.plant = o.plant;
-    so.solver = m.oracle() ? o.oracle : o.online;
-    so.mode = o.mode;
-    so.violation_beta = o.violation_beta;
     so.progress = o.progress;
-    so.include_warm_start = m.with_warm_start();
-    if (m.propose)
-      so.proposer = [&](const StepInput& s, int& K) {
-        Instances one;
-        one.B = 1;
-        one.x0.assign(s.x0, s.x0 + sh.nx);
-        one.reference.assign(s.reference, s.reference + (sh.horizon + 1) * sh.nx);
-        one.ws_u.assign(s.ws_controls, s.ws_controls + sh.horizon * sh.nu);
-        one.ws_x.assign(s.ws_states, s.ws_states + (sh.horizon + 1) * sh.nx);
-        one.ids = {step_stream_id(o.first_seed + s.episode, s.step)};
-        const std::vector<float> c = propose(m, one, o.K, sh.horizon, sh.nu, K);
-        return std::vector<double>(c.begin(), c.end());
-      };
     std::mutex mu;
     std::vector<int> counts;
     long long n_sel = 0, not_worse = 0;
@@ -258,13 +191,14 @@ std::vector<EvalRow> eval_sequential(const EvalOptions& o, std::vector<Method>& 
       pb.x0.assign(s.x0, s.x0 + sh.nx);
       pb.reference.assign(s.reference, s.reference + (sh.horizon + 1) * sh.nx);
       pb.ids = {step_stream_id(o.first_seed + s.episode, s.step)};
-      check_guarantee(m, r, pb.reference.data(), guarantee, s.episode, s.step);
+      check_guarantee(p, r, pb.reference.data(), s.episode, s.step);
       // The warm start solved alone at the same state: what the warm-start method would return here
       // (for the warm-start method itself, that is this very solve).
       double alone_cost = r.selected_cost(0);
-      if (m.propose || m.oracle()) {
-        const std::vector<float> ws(s.ws_controls, s.ws_controls + sh.horizon * sh.nu);
-        alone_cost = solve<float>(pb, ws.data(), 1, o.online, o.mode, selection).selected_cost(0);
+      if (p.proposes() || p.initializer().oracle_budget) {
+        const std::vector<float> wsu(s.ws_controls, s.ws_controls + sh.horizon * sh.nu),
+            wsx(s.ws_states, s.ws_states + (sh.horizon + 1) * sh.nx);
+        alone_cost = warm_start.plan(pb, wsu.data(), wsx.data()).selected_cost(0);
       }
       std::lock_guard<std::mutex> lock(mu);
       if (counts.empty()) counts.assign(r.K, 0);
@@ -272,10 +206,10 @@ std::vector<EvalRow> eval_sequential(const EvalOptions& o, std::vector<Method>& 
       ++n_sel;
       not_worse += r.selected_cost(0) <= alone_cost;
     };
-    const SequentialSummary sum = run_sequential(so);
+    const SequentialSummary sum = run_sequential(so, p);
     std::vector<double> values;
     for (const auto& e : sum.episodes) values.push_back(e.mean);
-    rows.push_back(finish_row(m.name, static_cast<int>(counts.size()), std::move(values), counts, n_sel, not_worse));
+    rows.push_back(finish_row(p.initializer().name, static_cast<int>(counts.size()), std::move(values), counts, n_sel, not_worse));
   }
   return rows;
 }
@@ -292,6 +226,7 @@ nlohmann::json EvalReport::to_json() const {
                       {"K", options.K}, {"episodes", options.episodes}, {"first_seed", options.first_seed},
                       {"optimizer", optimizer_name(options.online.optimizer)}, {"rows", rs}};
   if (!options.plant.empty() && options.plant != "model") j["plant"] = options.plant;  // the task's own plant: no key
+  if (options.backend != Backend::Cpu) j["backend"] = backend_name(options.backend);  // the CPU: no key (older reports)
   return j;
 }
 
@@ -303,11 +238,12 @@ EvalReport run_eval(const EvalOptions& o) {
   MISO_CHECK(std::isfinite(o.perturb_sigma) && o.perturb_sigma >= 0, "eval: perturbation sigma must be >= 0");
   validate(o.online, sh.nx, sh.nu);
   validate(o.oracle, sh.nx, sh.nu);
-  std::vector<Method> methods;
-  for (const auto& name : o.methods) methods.push_back(make_method(o, name));
+  std::vector<Planner> planners;  // made (models loaded) before anything runs
+  for (const auto& name : o.methods) planners.emplace_back(planner_options(o, name));
+  const Planner warm_start(planner_options(o, "warm-start"));  // "not worse than the warm start" is against this
   EvalReport rep;
   rep.options = o;
-  rep.rows = o.setting == Setting::OneOff ? eval_one_off(o, methods, sh) : eval_sequential(o, methods, sh);
+  rep.rows = o.setting == Setting::OneOff ? eval_one_off(o, planners, warm_start, sh) : eval_sequential(o, planners, warm_start, sh);
   return rep;
 }
 

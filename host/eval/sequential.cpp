@@ -1,4 +1,5 @@
-// run_sequential (miso/sequential.hpp): episodes in parallel (OpenMP), each one sequential.
+// run_sequential (miso/sequential.hpp): episodes in parallel (OpenMP), each one sequential, every
+// step one Planner::plan.
 #include "miso/sequential.hpp"
 
 #include <cmath>
@@ -35,7 +36,7 @@ std::uint32_t step_stream_id(std::uint64_t seed, int step) {
 
 namespace {
 
-EpisodeLog run_episode(const SequentialOptions& o, int e, const TaskShape& sh, int steps) {
+EpisodeLog run_episode(const SequentialOptions& o, const Planner& planner, int e, const TaskShape& sh, int steps) {
   const int NX = sh.nx, NU = sh.nu, H = sh.horizon;
   EpisodeLog log;
   log.seed = o.first_seed + static_cast<std::uint64_t>(e);
@@ -44,38 +45,24 @@ EpisodeLog run_episode(const SequentialOptions& o, int e, const TaskShape& sh, i
   std::vector<double> sol_u(H * NU), sol_x((H + 1) * NX);
   ProblemBatch<float> pb;
   pb.task = o.task;
-  const Selection<float> selection =
-      violation_selection<float>(o.violation_beta >= 0 ? o.violation_beta : find_task(o.task).traits.violation_beta);
   pb.B = 1;
   pb.ids = {0};
   for (int s = 0; s < steps; ++s) {
     env->observe(x0.data(), ref.data());
     if (s == 0) zero_warm_start<double>(o.task, ws_u.data(), ws_x.data());
     else shift_warm_start<double>(o.task, sol_u.data(), sol_x.data(), x0.data(), ws_u.data(), ws_x.data());
-    StepInput in{x0.data(), ref.data(), ws_u.data(), ws_x.data(), e, s};
-    int K = 0;
-    std::vector<double> cands;
-    if (o.proposer) {
-      cands = o.proposer(in, K);
-      MISO_CHECK(cands.size() == static_cast<size_t>(K) * H * NU, "candidate proposer returned ", cands.size(),
-                 " values for K = ", K, ", expected K*H*NU");
-    }
-    if (!o.proposer || o.include_warm_start) {
-      cands.insert(cands.begin(), ws_u.begin(), ws_u.end());
-      ++K;
-    }
+    const StepInput in{x0.data(), ref.data(), ws_u.data(), ws_x.data(), e, s};
     pb.ids[0] = step_stream_id(log.seed, s);
     pb.x0.assign(x0.begin(), x0.end());
     pb.reference.assign(ref.begin(), ref.end());
-    const std::vector<float> cf(cands.begin(), cands.end());
-    const SolveResult<float> r = solve<float>(pb, cf.data(), K, o.solver, o.mode, selection);
+    const std::vector<float> wsu(ws_u.begin(), ws_u.end()), wsx(ws_x.begin(), ws_x.end());
+    const SolveResult<float> r = planner.plan(pb, wsu.data(), wsx.data());
     const float* u = r.selected_controls(0);
     const float* x = r.selected_states(0);
     for (int i = 0; i < H * NU; ++i) sol_u[i] = u[i];
     for (int i = 0; i < (H + 1) * NX; ++i) sol_x[i] = x[i];
-    const double J = r.selected_cost(0);
     if (o.on_step) o.on_step(in, r);
-    log.step_costs.push_back(J);
+    log.step_costs.push_back(r.selected_cost(0));
     log.selected.push_back(r.selected[0]);
     env->step(sol_u.data(), sol_x.data());
   }
@@ -87,10 +74,19 @@ EpisodeLog run_episode(const SequentialOptions& o, int e, const TaskShape& sh, i
 }  // namespace
 
 SequentialSummary run_sequential(const SequentialOptions& o) {
+  MISO_CHECK(o.planner.task.empty() || o.planner.task == o.task, "sequential: the planner's task '", o.planner.task,
+             "' is not the episodes' task '", o.task, "'");
+  PlannerOptions p = o.planner;
+  p.task = o.task;
+  return run_sequential(o, Planner(p));
+}
+
+SequentialSummary run_sequential(const SequentialOptions& o, const Planner& planner) {
   const TaskShape sh = task_shape(o.task);
+  MISO_CHECK(planner.options().task == o.task, "sequential: the planner is for task '", planner.options().task,
+             "', the episodes for '", o.task, "'");
   MISO_CHECK(o.episodes >= 1, "episodes must be >= 1 (got ", o.episodes, ")");
   MISO_CHECK(o.steps >= 0, "steps must be >= 0 (got ", o.steps, ")");
-  validate(o.solver, sh.nx, sh.nu);
   host::check_plant(o.task, o.plant);
   const int steps = o.steps > 0 ? o.steps : default_episode_steps(o.task);
   SequentialSummary sum;
@@ -101,7 +97,7 @@ SequentialSummary run_sequential(const SequentialOptions& o) {
 #pragma omp parallel for schedule(dynamic)
   for (int e = 0; e < o.episodes; ++e) {
     try {
-      sum.episodes[e] = run_episode(o, e, sh, steps);
+      sum.episodes[e] = run_episode(o, planner, e, sh, steps);
     } catch (const std::exception& ex) {
       std::lock_guard<std::mutex> lock(mu);
       if (error.empty()) error = "episode " + std::to_string(e) + ": " + ex.what();

@@ -10,6 +10,7 @@
 #include "host/io/json_checked.hpp"
 #include "miso/datagen.hpp"
 #include "miso/error.hpp"
+#include "backend_cli.hpp"
 #include "solver_cli.hpp"
 
 namespace {
@@ -20,6 +21,7 @@ struct DatagenFlags {
   int chunk = 16;
   std::vector<std::string> shards;
   std::string merge_out;
+  std::string backend = "cpu";
 };
 
 // "A:B" -> [A, B): digits only (std::stoull read "-1" as 2^64 - 1), B <= 2^63 (the dataset stores
@@ -48,6 +50,7 @@ MISO_COMMAND(
       sub.add_option("--steps", f->steps, "steps per episode (default: the task's episode length)");
       sub.add_option("--chunk", f->chunk, "episodes between checkpoints")->capture_default_str();
       sub.add_option("--out", f->out, "output dataset (.safetensors); its checkpoint OUT.partial while running");
+      miso::tools::add_backend_flag(sub, f->backend);
       CLI::App* merge = sub.add_subcommand("merge", "Concatenate dataset shards (same task, disjoint seeds)");
       merge->add_option("--out", f->merge_out, "merged dataset")->required();
       merge->add_option("shards", f->shards, "shard files")->required();
@@ -75,6 +78,7 @@ MISO_COMMAND(
         o.steps = f->steps.value_or(0);  // DatagenOptions: 0 is the task's
         o.chunk_episodes = f->chunk;
         o.out = f->out;
+        o.backend = miso::tools::checked_backend(f->backend);
         return miso::dist::run_ranked(comm, [&] {
           miso::dist::run_datagen_sharded(o, comm);
           if (comm.size() == 1) std::cout << "wrote " << f->out << "\n";

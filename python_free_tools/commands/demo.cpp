@@ -17,6 +17,8 @@
 #include "miso/sequential.hpp"
 #include "miso/solve.hpp"
 #include "miso/warm_start.hpp"
+#include "backend_cli.hpp"
+#include "miso/planner.hpp"
 #include "plot/svg.hpp"
 
 
@@ -24,6 +26,7 @@ namespace {
 
 struct DemoFlags {
   std::string models, out_dir = "miso_demo";
+  std::string backend = "cpu";
   int episodes = 4, K = 32;
 };
 
@@ -33,12 +36,12 @@ struct Scene {
   std::uint32_t id = 0;
 };
 
-Scene find_abrupt_scene(std::uint64_t seed, const miso::SolverOptions& online) {
+Scene find_abrupt_scene(std::uint64_t seed, const miso::PlannerOptions& warm_start) {
   miso::SequentialOptions so;
   so.task = "driving";
   so.episodes = 1;
   so.first_seed = seed;
-  so.solver = online;
+  so.planner = warm_start;
   Scene best;
   double best_jump = -1, prev = 0;
   so.on_step = [&](const miso::StepInput& s, const miso::SolveResult<float>& r) {
@@ -71,19 +74,22 @@ miso::plot::Series path(const std::string& name, const float* states /*(41,5)*/,
   return s;
 }
 
-void scene_picture(const std::string& models, int K, const miso::SolverOptions& online, const std::string& svg) {
-  const Scene sc = find_abrupt_scene(1000000, online);
-  const auto model = miso::nn::load_model(miso::model_path(models, "driving", "miso-wta", K));
-  const auto cands = miso::nn::predict_candidates(model, sc.x0.data(), sc.ref.data(), sc.ws_u.data(), sc.ws_x.data(), 1);
+void scene_picture(const miso::PlannerOptions& base, const std::string& svg) {
+  miso::PlannerOptions ws = base;  // the warm-start closed loop the scene is found in
+  ws.initializer = "warm-start";
+  ws.mode = miso::Mode::Single;
+  const Scene sc = find_abrupt_scene(1000000, ws);
+  miso::PlannerOptions star = base;
+  star.initializer = "miso-wta-star";
+  const miso::Planner planner(star);
   miso::ProblemBatch<float> pb;
   pb.task = "driving";
   pb.B = 1;
   pb.x0 = sc.x0;
   pb.reference = sc.ref;
   pb.ids = {sc.id};
-  const int k = model.candidates();
-  const auto all = miso::with_warm_start_candidate<float>(cands, 1, k, sc.ws_u, 40, 2);
-  const auto r = miso::solve<float>(pb, all.data(), k + 1, online, miso::Mode::Multiple);
+  const int k = planner.candidates_per_problem() - 1;  // candidate 0 is the warm start
+  const auto r = planner.plan(pb, sc.ws_u.data(), sc.ws_x.data());
   miso::plot::LineChart c;
   c.title = "driving: after an abrupt reference change (MISO* = warm start + " + std::to_string(k) + " predictions)";
   c.xlabel = "x (m)";
@@ -103,15 +109,18 @@ void scene_picture(const std::string& models, int K, const miso::SolverOptions& 
 }
 
 // Cart-pole: the pole angle of each refined MISO candidate over the horizon, for one test instance.
-void cartpole_picture(const std::string& models, int K, const std::string& svg) {
+void cartpole_picture(const std::string& models, int K, miso::Backend backend, const std::string& svg) {
   auto pb = miso::sample_problems<float>("cartpole", 1, 1000000);
   const std::vector<float> ws_u(9, 0.f), ws_x(40, 0.f);  // the first step of an episode
-  const auto model = miso::nn::load_model(miso::model_path(models, "cartpole", "miso-wta", K));
-  const auto cands = miso::nn::predict_candidates(model, pb.x0.data(), pb.reference.data(), ws_u.data(), ws_x.data(), 1);
-  const int k = model.candidates();
-  const auto all = miso::with_warm_start_candidate<float>(cands, 1, k, ws_u, 9, 1);
-  const auto r = miso::solve<float>(pb, all.data(), k + 1, miso::online_preset("cartpole", miso::Optimizer::BoxDdp),
-                                    miso::Mode::Multiple);
+  miso::PlannerOptions o = miso::default_planner_options("cartpole");  // box-DDP, online budget
+  o.initializer = "miso-wta-star";
+  o.K = K;
+  o.models_dir = models;
+  o.mode = miso::Mode::Multiple;
+  o.backend = backend;
+  const miso::Planner planner(o);
+  const int k = planner.candidates_per_problem() - 1;  // candidate 0 is the warm start
+  const auto r = planner.plan(pb, ws_u.data(), ws_x.data());
   miso::plot::LineChart c;
   c.title = "cart-pole: pole angle of the refined candidates (MISO*, box-DDP)";
   c.xlabel = "step (0.2 s)";
@@ -140,10 +149,12 @@ MISO_COMMAND("demo",
                sub.add_option("--out-dir", f->out_dir, "where the pictures go")->capture_default_str();
                sub.add_option("--episodes", f->episodes, "test episodes (150 steps each)")->capture_default_str();
                sub.add_option("--K", f->K, "candidates")->capture_default_str();
+               miso::tools::add_backend_flag(sub, f->backend);
                return [f]() {
                  MISO_CHECK(f->episodes >= 1, "--episodes must be >= 1 (got ", f->episodes, ")");
                  MISO_CHECK(f->K >= 1, "--K must be >= 1 (got ", f->K, ")");
                  const std::string models = f->models.empty() ? ::miso::tools::bundled_models_dir() : f->models;
+                 const miso::Backend backend = miso::tools::checked_backend(f->backend);
                  ::mkdir(f->out_dir.c_str(), 0755);
                  miso::EvalOptions o;
                  o.task = "driving";
@@ -155,14 +166,20 @@ MISO_COMMAND("demo",
                  o.episodes = f->episodes;
                  o.online = miso::online_preset("driving", miso::Optimizer::Ilqr);
                  o.oracle = miso::oracle_preset("driving", miso::Optimizer::Ilqr);
+                 o.backend = backend;
                  o.progress = false;
                  const auto rep = miso::run_eval(o);
                  miso::tools::print_eval_table(rep, stdout);
                  miso::write_json_file(f->out_dir + "/driving_one_off.json", rep.to_json());
                  const std::string scene = f->out_dir + "/driving_scene.svg";
-                 scene_picture(models, f->K, o.online, scene);
+                 miso::PlannerOptions base = miso::default_planner_options("driving");  // iLQR, the table's budgets
+                 base.K = f->K;
+                 base.models_dir = models;
+                 base.mode = miso::Mode::Multiple;
+                 base.backend = backend;
+                 scene_picture(base, scene);
                  const std::string cart = f->out_dir + "/cartpole_candidates.svg";
-                 cartpole_picture(models, f->K, cart);
+                 cartpole_picture(models, f->K, backend, cart);
                  std::printf("pictures: %s, %s (CSV beside each); table: %s/driving_one_off.json\n", scene.c_str(),
                              cart.c_str(), f->out_dir.c_str());
                  return 0;

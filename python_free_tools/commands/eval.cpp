@@ -17,15 +17,16 @@
 #include "miso/problem_file.hpp"
 #include "miso/task_registry.hpp"
 #include "plot/svg.hpp"
+#include "backend_cli.hpp"
 #include "solver_cli.hpp"
 
 namespace miso::tools {
 
 void print_eval_table(const EvalReport& r, std::FILE* out) {
-  std::fprintf(out, "%s, %s, %s optimizer%s (%s), K = %d, %d episodes\n", r.options.task.c_str(),
+  std::fprintf(out, "%s, %s, %s optimizer%s (%s%s), K = %d, %d episodes\n", r.options.task.c_str(),
                setting_name(r.options.setting).c_str(), mode_name(r.options.mode).c_str(),
                r.options.mode == Mode::Multiple ? "s" : "", optimizer_name(r.options.online.optimizer).c_str(),
-               r.options.K, r.options.episodes);
+               r.options.backend == Backend::Cuda ? ", on the GPU" : "", r.options.K, r.options.episodes);
   std::fprintf(out, "  %-20s %5s %12s %10s %7s %14s\n", "method", "K", "mean cost", "+- SE", "n", "<= warm start");
   for (const auto& row : r.rows)
     std::fprintf(out, "  %-20s %5d %12.6g %10.3g %7d %13.1f%%\n", row.method.c_str(), row.K, row.mean, row.se, row.n,
@@ -56,6 +57,7 @@ namespace {
 struct EvalFlags {
   std::string task, setting = "one-off", mode = "single", methods = "warm-start,miso-wta,miso-wta-star", models, json, svg;
   std::string plant;  // --plant: empty is the task's own
+  std::string backend = "cpu";
   int K = 32, episodes = 20, episode_block = 0;
   std::optional<int> steps;               // unset: the task's episode length
   std::vector<int> k_sweep;
@@ -137,6 +139,7 @@ MISO_COMMAND(
       sub.add_option("--plant", f->plant, "the closed loop's plant (sequential episodes, and the episodes one-off instances are logged from): model (the task's own, default) or another the task has (reacher: mujoco, MuJoCo itself, where miso is built with it)");
       sub.add_option("--svg", f->svg, "write pictures here (argmin heatmap; with --K-sweep the cost-vs-K chart, heatmap beside)");
       miso::tools::add_solver_flags(sub, f->solver, "--noise-seed");
+      miso::tools::add_backend_flag(sub, f->backend);
       return [f]() {
         check_eval_flags(*f);
         const miso::dist::Communicator& comm = miso::dist::Communicator::world();
@@ -155,6 +158,7 @@ MISO_COMMAND(
           o.violation_beta = f->violation_beta.value_or(-1);  // EvalOptions: < 0 is the task's
           o.seed = f->solver.seed;
           o.online = miso::tools::make_solver_options(f->solver, f->task);
+          o.backend = miso::tools::checked_backend(f->backend);
           auto oracle_flags = f->solver;
           oracle_flags.preset = "oracle";
           oracle_flags.iters = oracle_flags.linesearch = oracle_flags.samples = std::nullopt;

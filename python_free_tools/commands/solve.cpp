@@ -3,6 +3,7 @@
 #include "miso/error.hpp"
 #include "miso/problem_file.hpp"
 #include "miso/solve.hpp"
+#include "backend_cli.hpp"
 #include "solver_cli.hpp"
 
 #include <iostream>
@@ -27,7 +28,7 @@ MISO_COMMAND("solve",
                sub.add_option("--out", f->out, "output JSON (written atomically)")->required();
                sub.add_option("--mode", f->mode, "single: select on initial costs, refine one; multiple: refine all, then select")
                    ->capture_default_str();
-               sub.add_option("--backend", f->backend, "cpu | cuda")->capture_default_str();
+               miso::tools::add_backend_flag(sub, f->backend);
                miso::tools::add_solver_flags(sub, f->solver);
                return [f]() {
                  const miso::ProblemFile pf = miso::read_problem_file(f->problems);
@@ -42,7 +43,7 @@ MISO_COMMAND("solve",
                  pb.reference.assign(pf.problems.reference.begin(), pf.problems.reference.end());
                  pb.ids = pf.problems.ids;
                  const std::vector<float> cands(pf.candidates.begin(), pf.candidates.end());
-                 const auto r = miso::solve<float>(pb, cands.data(), pf.K, o, mode, {}, miso::parse_backend(f->backend));
+                 const auto r = miso::solve<float>(pb, cands.data(), pf.K, o, mode, {}, miso::tools::checked_backend(f->backend));
                  miso::write_json_file(f->out, miso::solve_result_to_json(pb, r, o, mode));
                  int diverged = 0;
                  for (auto d : r.diverged) diverged += d;

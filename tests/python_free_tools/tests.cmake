@@ -43,3 +43,16 @@ add_test(NAME cli_unknown_method_lists_initializers COMMAND miso_user_initialize
          --methods warm-start,no-such-method --K 2 --episodes 1 --steps 2)
 set_tests_properties(cli_unknown_method_lists_initializers PROPERTIES
                      PASS_REGULAR_EXPRESSION "unknown method 'no-such-method' \\(registered initializers: warm-start, .*, oracle, user-zero-star\\)")
+# --backend on every planning command: a bad value is named; cuda fails clearly where this build has no CUDA
+# or the machine no GPU (on a GPU machine the same command runs and prints its result).
+foreach(cmd "eval --task cartpole --episodes 1 --steps 2" "rollout --task cartpole --episodes 1 --steps 2"
+            "datagen --task cartpole --episodes 1 --steps 2 --out backend_cli_test.safetensors" "demo --episodes 1 --out-dir backend_cli_demo"
+            "solve --task cartpole --problems ${CMAKE_SOURCE_DIR}/tests/python_free_tools/data/cartpole_problems.json --out backend_cli_solved.json")
+  string(REGEX MATCH "^[a-z]+" name "${cmd}")
+  separate_arguments(args UNIX_COMMAND "${cmd}")
+  add_test(NAME cli_backend_unknown_${name} COMMAND miso ${args} --backend gpu)
+  set_tests_properties(cli_backend_unknown_${name} PROPERTIES PASS_REGULAR_EXPRESSION "unknown backend 'gpu' \\(expected cpu or cuda\\)")
+  add_test(NAME cli_backend_cuda_${name} COMMAND miso ${args} --backend cuda)
+  set_tests_properties(cli_backend_cuda_${name} PROPERTIES
+                       PASS_REGULAR_EXPRESSION "this miso was built without CUDA|no CUDA device is visible to this process|wrote|mean cost|solved|pictures")
+endforeach()

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "miso/options.hpp"
+#include "miso/solve.hpp"
 
 namespace miso {
 
@@ -19,6 +20,7 @@ struct DatagenOptions {
   int steps = 0;                               //!< per episode; 0: default_episode_steps(task)
   SolverOptions online;                        //!< pass 1 (closed loop)
   SolverOptions oracle;                        //!< pass 2 (relabelling)
+  Backend backend = Backend::Cpu;              //!< where both passes solve (CUDA labels agree with the CPU's within cuda/README.md's tolerance, not bit for bit)
   std::string out;                             //!< dataset path; the checkpoint OUT.partial while running
   int chunk_episodes = 16;                     //!< episodes between checkpoints
   int stop_after_chunks = 0;                   //!< > 0: stop (as if interrupted) after this many chunks

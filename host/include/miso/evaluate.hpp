@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "miso/options.hpp"
+#include "miso/solve.hpp"
 
 namespace miso {
 
@@ -39,6 +40,7 @@ struct EvalOptions {
   double violation_beta = -1;           //!< Λ: argmin J + beta * violation; < 0: the task's default
   SolverOptions online;                 //!< every method except oracle
   SolverOptions oracle;                 //!< the oracle proxy
+  Backend backend = Backend::Cpu;        //!< where every method plans (miso/planner.hpp)
   bool progress = true;
 };
 

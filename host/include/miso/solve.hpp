@@ -14,6 +14,7 @@ namespace miso {
 
 enum class Backend { Cpu, Cuda };
 Backend parse_backend(const std::string& name);  //!< "cpu" | "cuda"
+std::string backend_name(Backend b);
 
 //! B problem instances psi = (x0, reference) of one task.
 template <class S>

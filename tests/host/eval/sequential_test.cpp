@@ -5,12 +5,27 @@
 
 #include "host/eval/environment.hpp"
 #include "miso/error.hpp"
+#include "miso/initializer.hpp"
 #include "miso/sequential.hpp"
 #include "miso/tasks.hpp"
 #include "miso/warm_start.hpp"
 
 namespace miso {
 namespace {
+
+// An initializer that proposes `values` zeros (the warm start not added): K = 1 when values = H * NU.
+std::string zeros_initializer(int values, int k) {
+  const std::string name = "test-zeros-" + std::to_string(values) + "-" + std::to_string(k);
+  if (has_initializer(name)) return name;
+  InitializerEntry e;
+  e.name = name;
+  e.proposes = k == 1 ? CandidateCount::One : CandidateCount::K;
+  e.make = [values](const InitializerSetup&) -> Proposer {
+    return [values](const InitializerInput& in) { return std::vector<float>(static_cast<size_t>(in.B) * values, 0.f); };
+  };
+  register_initializer(std::move(e));
+  return name;
+}
 
 TEST(Sequential, MeanAndStandardError) {
   double m = 0, se = 0;
@@ -27,7 +42,7 @@ TEST(Sequential, EveryTaskRunsDeterministically) {
     o.task = task;
     o.episodes = 3;
     o.steps = task == "toy" ? 5 : 12;
-    o.solver = online_preset(task, default_optimizer(task));
+    o.planner = default_planner_options(task);
     const auto a = run_sequential(o), b = run_sequential(o);
     ASSERT_EQ(a.n, 3);
     for (int e = 0; e < 3; ++e) {
@@ -45,12 +60,31 @@ TEST(Sequential, WarmStartBeatsColdStartOnCartpole) {
   SequentialOptions o;
   o.task = "cartpole";
   o.episodes = 40;
-  o.solver = online_preset("cartpole", Optimizer::BoxDdp);
+  o.planner.online = online_preset("cartpole", Optimizer::BoxDdp);
   const auto warm = run_sequential(o);
-  o.include_warm_start = false;
-  o.proposer = [](const StepInput&, int& K) { K = 1; return std::vector<double>(9, 0.0); };
+  o.planner.initializer = zeros_initializer(9, 1);
   const auto cold = run_sequential(o);
   EXPECT_LT(warm.mean, cold.mean);
+}
+
+// The closed loop plans through the planner it is given: the same episodes as one made from the options.
+TEST(Sequential, AGivenPlannerEqualsTheOptionsPlanner) {
+  SequentialOptions o;
+  o.task = "driving";
+  o.episodes = 2;
+  o.steps = 6;
+  o.planner = default_planner_options("driving");
+  o.planner.initializer = "warm-start-perturb";
+  o.planner.K = 3;
+  o.planner.mode = Mode::Multiple;
+  const auto a = run_sequential(o);
+  const auto b = run_sequential(o, Planner(o.planner));
+  for (int e = 0; e < 2; ++e) EXPECT_EQ(a.episodes[e].step_costs, b.episodes[e].step_costs);
+  for (int s : a.episodes[0].selected) EXPECT_TRUE(s >= 0 && s < 3);
+  o.planner.task = "cartpole";  // a planner for another task is refused
+  EXPECT_THROW(run_sequential(o), Error);
+  PlannerOptions other = default_planner_options("cartpole");
+  EXPECT_THROW(run_sequential(o, Planner(other)), Error);
 }
 
 TEST(Sequential, ShiftedWarmStart) {
@@ -98,7 +132,10 @@ TEST(Sequential, BadOptionsAreRejected) {
   o.task = "boat";
   EXPECT_THROW(run_sequential(o), Error);
   o.task = "cartpole";
-  o.proposer = [](const StepInput&, int& K) { K = 2; return std::vector<double>(3, 0.0); };
+  o.planner.initializer = zeros_initializer(3, 2);  // 3 values where K * H * NU = 2 * 9 * 1 are due
+  o.planner.K = 2;
+  EXPECT_THROW(run_sequential(o), Error);
+  o.planner.initializer = "no-such-initializer";
   EXPECT_THROW(run_sequential(o), Error);
 }
 

@@ -396,7 +396,7 @@ TEST(ReacherMujoco, SequentialEpisodesRunOnTheMujocoPlant) {
   o.episodes = 2;
   o.steps = 20;
   o.first_seed = 1000000;
-  o.solver = online_preset("reacher", Optimizer::Mppi);
+  o.planner.online = online_preset("reacher", Optimizer::Mppi);
   const SequentialSummary model = run_sequential(o);
   o.plant = "mujoco";
   const SequentialSummary mj = run_sequential(o);

@@ -1,0 +1,76 @@
+// miso::Planner (miso/planner.hpp): the MISO step on the host, read top to bottom in plan():
+// the initializer proposes from the problems and their warm starts, the warm start goes in front
+// where the initializer adds it, and miso::solve refines and selects on the chosen backend.
+#include "miso/planner.hpp"
+
+#include <cmath>
+
+#include "miso/error.hpp"
+#include "miso/task_registry.hpp"
+#include "miso/warm_start.hpp"
+
+namespace miso {
+
+PlannerOptions default_planner_options(const std::string& task) {
+  PlannerOptions o;
+  o.task = task;
+  const Optimizer opt = default_optimizer(task);
+  o.online = online_preset(task, opt);
+  o.oracle = oracle_preset(task, opt);
+  return o;
+}
+
+Planner::Planner(PlannerOptions options) : o_(std::move(options)) {
+  shape_ = task_shape(o_.task);  // throws on an unknown task, listing the registered ones
+  MISO_CHECK(o_.K >= 1, "planner: K must be >= 1 (got ", o_.K, ")");
+  MISO_CHECK(std::isfinite(o_.perturb_sigma) && o_.perturb_sigma >= 0, "planner: perturbation sigma must be a finite number >= 0 (got ",
+             o_.perturb_sigma, ")");
+  MISO_CHECK(std::isfinite(o_.violation_beta), "planner: violation beta must be finite (got ", o_.violation_beta,
+             "; < 0 is the task's)");
+  validate(o_.online, shape_.nx, shape_.nu);
+  validate(o_.oracle, shape_.nx, shape_.nu);
+  entry_ = &find_initializer(o_.initializer);
+  InitializerSetup s;
+  s.task = o_.task;
+  s.shape = shape_;
+  s.K = o_.K;
+  s.models_dir = o_.models_dir;
+  s.perturb_sigma = o_.perturb_sigma;
+  s.seed = o_.seed;
+  propose_ = make_proposer(*entry_, s);
+  selection_ = violation_selection<float>(o_.violation_beta >= 0 ? o_.violation_beta : find_task(o_.task).traits.violation_beta);
+  candidates_ = propose_ ? initializer_candidates(*entry_, o_.K) : 1;
+}
+
+std::vector<float> Planner::candidates(const ProblemBatch<float>& pb, const float* ws_u, const float* ws_x) const {
+  MISO_CHECK(pb.task == o_.task, "planner for task '", o_.task, "' was given problems of task '", pb.task, "'");
+  validate(pb);
+  MISO_CHECK(ws_u != nullptr && ws_x != nullptr, "planner: the warm start (controls and states) is required");
+  const int H = shape_.horizon, NU = shape_.nu;
+  const size_t per_u = static_cast<size_t>(H) * NU;
+  const std::vector<float> ws(ws_u, ws_u + pb.B * per_u);
+  if (!propose_) return ws;  // the warm start alone (warm-start, oracle)
+  std::vector<std::uint32_t> ids = pb.ids;
+  if (ids.empty())
+    for (int b = 0; b < pb.B; ++b) ids.push_back(static_cast<std::uint32_t>(b));
+  InitializerInput in;
+  in.B = pb.B;
+  in.x0 = pb.x0.data();
+  in.reference = pb.reference.data();
+  in.ws_controls = ws_u;
+  in.ws_states = ws_x;
+  in.ids = ids.data();
+  const int k = initializer_proposals(*entry_, o_.K);
+  std::vector<float> c = propose_(in);
+  MISO_CHECK(c.size() == static_cast<size_t>(pb.B) * k * per_u, "initializer '", entry_->name, "' returned ", c.size(),
+             " values, expected B * K * H * NU = ", pb.B, " * ", k, " * ", H, " * ", NU);
+  if (entry_->with_warm_start) c = with_warm_start_candidate<float>(c, pb.B, k, ws, H, NU);
+  return c;
+}
+
+SolveResult<float> Planner::plan(const ProblemBatch<float>& pb, const float* ws_u, const float* ws_x) const {
+  const std::vector<float> c = candidates(pb, ws_u, ws_x);
+  return solve<float>(pb, c.data(), candidates_, solver(), o_.mode, selection_, o_.backend);
+}
+
+}  // namespace miso

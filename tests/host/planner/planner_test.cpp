@@ -1,0 +1,162 @@
+// The MISO step (miso/planner.hpp): plan() is exactly propose -> warm start in front -> solve -> Λ,
+// options are checked up front, and MISO*'s warm-start guarantee holds on thousands of instances.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <sys/stat.h>
+
+#include "miso/error.hpp"
+#include "miso/evaluate.hpp"
+#include "miso/initializer.hpp"
+#include "miso/nn/model.hpp"
+#include "miso/nn/predictor.hpp"
+#include "miso/planner.hpp"
+#include "miso/sampling.hpp"
+#include "miso/task_registry.hpp"
+#include "miso/warm_start.hpp"
+
+namespace miso {
+namespace {
+
+// An untrained (random) miso-wta model for the task, K candidates, in <dir>/<task>/.
+std::string random_model_dir(const std::string& task, int K, std::uint64_t seed) {
+  const std::string dir = ::testing::TempDir() + "/planner_models_" + task + "_" + std::to_string(K);
+  ::mkdir(dir.c_str(), 0755);
+  ::mkdir((dir + "/" + task).c_str(), 0755);
+  nn::TransformerConfig c = nn::default_config(task, K);
+  c.n_layer = 1;
+  c.n_embd = 16;
+  nn::save_model(dir + "/" + task + "/miso-wta.safetensors", nn::make_model(task, c, nn::ModelKind::Transformer, 1, seed));
+  return dir;
+}
+
+struct Batch {
+  ProblemBatch<float> pb;
+  std::vector<float> ws_u, ws_x;
+};
+
+// B sampled problems with a warm start of small random controls rolled out from x0.
+Batch sampled(const std::string& task, int B, std::uint64_t seed) {
+  Batch b;
+  b.pb = sample_problems<float>(task, B, seed);
+  const TaskShape sh = task_shape(task);
+  b.ws_u.resize(static_cast<size_t>(B) * sh.horizon * sh.nu);
+  for (size_t i = 0; i < b.ws_u.size(); ++i) b.ws_u[i] = 0.05f * std::sin(0.7f * float(i) + float(seed));
+  b.ws_x.resize(static_cast<size_t>(B) * (sh.horizon + 1) * sh.nx);
+  std::vector<float> cost(B);
+  evaluate_candidates<float>(b.pb, b.ws_u.data(), 1, b.ws_x.data(), cost.data());
+  return b;
+}
+
+PlannerOptions star_options(const std::string& task, int K, Mode mode) {
+  PlannerOptions o = default_planner_options(task);
+  o.initializer = "miso-wta-star";
+  o.K = K;
+  o.models_dir = random_model_dir(task, K, 7);
+  o.mode = mode;
+  return o;
+}
+
+// plan() is the step written out by hand: the model's candidates, the warm start in front, solve, Λ.
+TEST(Planner, PlanIsTheStepWrittenOut) {
+  for (const std::string task : {"cartpole", "driving", "reacher"}) {
+    for (Mode mode : {Mode::Single, Mode::Multiple}) {
+      const int K = 5;
+      const PlannerOptions o = star_options(task, K, mode);
+      const Planner planner(o);
+      ASSERT_EQ(planner.candidates_per_problem(), K + 1);
+      ASSERT_TRUE(planner.warm_start_is_candidate_0());
+      const Batch b = sampled(task, 6, 11);
+      const SolveResult<float> r = planner.plan(b.pb, b.ws_u.data(), b.ws_x.data());
+
+      const nn::Model model = nn::load_model(model_path(o.models_dir, task, "miso-wta", K));
+      const TaskShape sh = task_shape(task);
+      const auto own = nn::predict_candidates(model, b.pb.x0.data(), b.pb.reference.data(), b.ws_u.data(), b.ws_x.data(), 6);
+      const auto all = with_warm_start_candidate<float>(own, 6, K, b.ws_u, sh.horizon, sh.nu);
+      EXPECT_EQ(planner.candidates(b.pb, b.ws_u.data(), b.ws_x.data()), all) << task;
+      const auto want = solve<float>(b.pb, all.data(), K + 1, o.online, mode, violation_selection<float>(0));
+      EXPECT_EQ(r.selected, want.selected) << task;
+      EXPECT_EQ(r.cost, want.cost) << task;
+      EXPECT_EQ(r.controls, want.controls) << task;
+      for (float c : r.cost) EXPECT_FALSE(std::isnan(c)) << task;
+    }
+  }
+}
+
+// The warm start alone and the oracle: one candidate, the warm start, solved with their budgets.
+TEST(Planner, WarmStartAndOracleSolveTheWarmStart) {
+  const Batch b = sampled("cartpole", 4, 3);
+  PlannerOptions o = default_planner_options("cartpole");
+  const Planner ws(o);
+  EXPECT_EQ(ws.candidates_per_problem(), 1);
+  EXPECT_FALSE(ws.proposes());
+  EXPECT_EQ(ws.candidates(b.pb, b.ws_u.data(), b.ws_x.data()), b.ws_u);
+  const auto r = ws.plan(b.pb, b.ws_u.data(), b.ws_x.data());
+  EXPECT_EQ(r.cost, solve<float>(b.pb, b.ws_u.data(), 1, o.online, Mode::Single).cost);
+  o.initializer = "oracle";
+  const Planner oracle(o);
+  EXPECT_EQ(oracle.solver().boxddp.iterations, o.oracle.boxddp.iterations);
+  const auto ro = oracle.plan(b.pb, b.ws_u.data(), b.ws_x.data());
+  EXPECT_EQ(ro.cost, solve<float>(b.pb, b.ws_u.data(), 1, o.oracle, Mode::Single).cost);
+  for (int i = 0; i < 4; ++i) EXPECT_LE(ro.cost[i], r.cost[i] + 1e-6f * std::fabs(r.cost[i]));  // more budget, not worse here
+}
+
+// MISO*'s guarantee through the planner on thousands of instances: multiple mode, Λ = argmin J, the
+// selected solution is never worse than the refined warm start (candidate 0 of the same solve).
+TEST(Planner, MisoStarNeverWorseThanWarmStartOnThousands) {
+  const int B = 2000, K = 4;
+  const Planner planner(star_options("cartpole", K, Mode::Multiple));
+  const Batch b = sampled("cartpole", B, 2026);
+  const auto r = planner.plan(b.pb, b.ws_u.data(), b.ws_x.data());
+  int better = 0;
+  for (int i = 0; i < B; ++i) {
+    ASSERT_TRUE(std::isfinite(r.selected_cost(i))) << i;
+    ASSERT_LE(r.selected_cost(i), r.cost[static_cast<size_t>(i) * (K + 1)]) << i;
+    better += r.selected_cost(i) < r.cost[static_cast<size_t>(i) * (K + 1)];
+  }
+  EXPECT_GT(better, 0);  // the proposals are used, not just the warm start
+}
+
+template <class F>
+std::string error_of(F&& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Planner, BadOptionsAreNamedBeforeAnySolve) {
+  PlannerOptions o = default_planner_options("cartpole");
+  o.task = "boat";
+  EXPECT_NE(error_of([&] { Planner p(o); }).find("boat"), std::string::npos);
+  o = default_planner_options("cartpole");
+  o.initializer = "miso-nope";
+  EXPECT_NE(error_of([&] { Planner p(o); }).find("miso-nope"), std::string::npos);
+  o.initializer = "miso-wta";
+  o.K = 0;
+  EXPECT_NE(error_of([&] { Planner p(o); }).find("K must be >= 1"), std::string::npos);
+  o.K = 4;
+  o.models_dir = "/nonexistent";
+  EXPECT_NE(error_of([&] { Planner p(o); }).find("/nonexistent"), std::string::npos);  // the model is loaded now
+  o = default_planner_options("cartpole");
+  o.online.boxddp.iterations = 0;
+  EXPECT_NE(error_of([&] { Planner p(o); }).find("iterations"), std::string::npos);
+  o = default_planner_options("cartpole");
+  o.perturb_sigma = std::nan("");
+  EXPECT_NE(error_of([&] { Planner p(o); }).find("sigma"), std::string::npos);
+  // problems of another task, and a missing warm start
+  const Planner ws(default_planner_options("cartpole"));
+  const Batch d = sampled("driving", 2, 1);
+  EXPECT_NE(error_of([&] { ws.plan(d.pb, d.ws_u.data(), d.ws_x.data()); }).find("driving"), std::string::npos);
+  const Batch c = sampled("cartpole", 2, 1);
+  EXPECT_NE(error_of([&] { ws.plan(c.pb, nullptr, nullptr); }).find("warm start"), std::string::npos);
+  // a NaN in a problem is named by the solve API's validation
+  Batch bad = c;
+  bad.pb.x0[1] = std::nanf("");
+  EXPECT_NE(error_of([&] { ws.plan(bad.pb, bad.ws_u.data(), bad.ws_x.data()); }).find("not finite"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace miso

@@ -1,18 +1,20 @@
 // BM_cpu_miso_step_<task>: one online MISO step through the public API, as `miso eval` runs it:
-// predict_candidates (features, Transformer, de-standardization) -> miso::solve in multiple mode with
-// the task's paper optimizer at the online budget -> Λ = argmin J. Problems are sampled and the warm
-// start (zero, an episode's first step) is built before the loop; predict_candidates and solve
-// allocate their outputs, as they do for a user.
+// Planner::plan (miso/planner.hpp) with initializer miso-wta: predict_candidates (features,
+// Transformer, de-standardization) -> miso::solve in multiple mode with the task's paper optimizer at
+// the online budget -> Λ (the task's, argmin J). Problems are sampled and the warm start (zero, an
+// episode's first step) is built before the loop; plan() allocates its outputs, as it does for a user.
 // Models: the bundled miso-wta (K = 32, trained) where K = 32; other K use random weights of the
-// same architecture with the bundled model's scalers (the label says which). Timing depends on the
-// weights only through box-DDP's early stop, so the random-weight points are indicative.
+// same architecture with the bundled model's scalers (the label says which), written once to a
+// temporary models directory. Timing depends on the weights only through box-DDP's early stop, so
+// the random-weight points are indicative.
 #include <benchmark/benchmark.h>
 
+#include <cstdlib>
+#include <sys/stat.h>
+
 #include "miso/nn/model.hpp"
-#include "miso/nn/predictor.hpp"
-#include "miso/options.hpp"
+#include "miso/planner.hpp"
 #include "miso/sampling.hpp"
-#include "miso/solve.hpp"
 #include "miso/tasks.hpp"
 #include "miso/warm_start.hpp"
 
@@ -20,32 +22,43 @@ namespace {
 
 using namespace miso;
 
-nn::Model model_for(const std::string& task, int K, bool& trained) {
-  nn::Model bundled = nn::load_model(std::string(MISO_BUNDLED_MODELS_DIR) + "/" + task + "/miso-wta.safetensors");
+// The models directory for (task, K): the bundled one where its miso-wta has K candidates, else a
+// temporary one holding a random-weight miso-wta-K<K> with the bundled scalers.
+std::string models_dir_for(const std::string& task, int K, bool& trained) {
+  const std::string bundled_dir = MISO_BUNDLED_MODELS_DIR;
+  nn::Model bundled = nn::load_model(bundled_dir + "/" + task + "/miso-wta.safetensors");
   trained = bundled.candidates() == K;
-  if (trained) return bundled;
+  if (trained) return bundled_dir;
+  const char* tmp = std::getenv("TMPDIR");
+  const std::string dir = std::string(tmp && *tmp ? tmp : "/tmp") + "/miso_step_bench_models";
+  ::mkdir(dir.c_str(), 0755);
+  ::mkdir((dir + "/" + task).c_str(), 0755);
   nn::TransformerConfig c = bundled.config;
   c.K = K;
   nn::Model m = nn::make_model(task, c, nn::ModelKind::Transformer, 1, 0);
   m.scalers = bundled.scalers;
-  return m;
+  nn::save_model(dir + "/" + task + "/miso-wta-K" + std::to_string(K) + ".safetensors", m);
+  return dir;
 }
 
 void miso_step(benchmark::State& st, const std::string& task) {
   const int B = static_cast<int>(st.range(0)), K = static_cast<int>(st.range(1));
   bool trained = false;
-  const nn::Model model = model_for(task, K, trained);
+  PlannerOptions o = default_planner_options(task);
+  o.initializer = "miso-wta";
+  o.K = K;
+  o.models_dir = models_dir_for(task, K, trained);
+  o.mode = Mode::Multiple;
+  const Planner planner(o);
   const auto sh = task_shape(task);
   const ProblemBatch<float> pb = sample_problems<float>(task, B, 777);
   std::vector<float> ws_u(static_cast<size_t>(B) * sh.horizon * sh.nu), ws_x(static_cast<size_t>(B) * (sh.horizon + 1) * sh.nx);
   for (int b = 0; b < B; ++b)
     zero_warm_start<float>(task, ws_u.data() + static_cast<size_t>(b) * sh.horizon * sh.nu,
                            ws_x.data() + static_cast<size_t>(b) * (sh.horizon + 1) * sh.nx);
-  const SolverOptions options = online_preset(task, default_optimizer(task));
   double selected_cost = 0;
   for (auto _ : st) {
-    const auto cand = nn::predict_candidates(model, pb.x0.data(), pb.reference.data(), ws_u.data(), ws_x.data(), B);
-    const auto r = solve<float>(pb, cand.data(), K, options, Mode::Multiple);
+    const auto r = planner.plan(pb, ws_u.data(), ws_x.data());
     benchmark::DoNotOptimize(r.selected.data());
     for (int b = 0; b < B; ++b) selected_cost += r.selected_cost(b);
   }

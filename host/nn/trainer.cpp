@@ -14,6 +14,7 @@
 #include "host/nn/scaler.hpp"
 #include "host/nn/train_engine.hpp"
 #include "host/nn/transformer.hpp"
+#include "kernels/common/splitmix64.hpp"
 #include "miso/error.hpp"
 #include "miso/task_registry.hpp"
 
@@ -25,16 +26,10 @@ double default_learning_rate(const std::string& task) { return find_task(task).t
 
 namespace {
 
-uint64_t splitmix64(uint64_t& s) {
-  uint64_t z = (s += 0x9E3779B97F4A7C15ull);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
 //! Fisher-Yates with splitmix64 seeded by (seed, a, b): the same permutation on every platform.
 void shuffle(std::vector<int64_t>& v, uint64_t seed, uint64_t a, uint64_t b) {
   uint64_t s = seed * 0x2545F4914F6CDD1Dull ^ (a + 1) * 0x9E3779B97F4A7C15ull ^ (b + 7) * 0xD1B54A32D192ED03ull;
-  for (size_t i = v.size(); i > 1; --i) std::swap(v[i - 1], v[splitmix64(s) % i]);
+  for (size_t i = v.size(); i > 1; --i) std::swap(v[i - 1], v[splitmix64_next(s) % i]);
 }
 
 struct Batch {

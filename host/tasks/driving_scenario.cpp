@@ -11,6 +11,7 @@
 #include <random>
 
 #include "kernels/common/math.hpp"
+#include "kernels/common/splitmix64.hpp"
 #include "kernels/tasks/driving.hpp"
 #include "miso/error.hpp"
 
@@ -23,13 +24,6 @@ constexpr double kStartS = 30.0;            // the ego starts this far along the
 constexpr double kMaxRoadTurn = 75.0 * km::kPi / 180.0;  // road heading stays within this of its start
 constexpr double kPreviewS = 1.0;           // s of travel ahead at which the IDM reads its desired speed
 constexpr double kStoppedMps = 0.2;         // a stop/obstacle "has stopped the ego" below this speed (m/s)
-
-std::uint64_t splitmix64(std::uint64_t z) {
-  z += 0x9E3779B97F4A7C15ULL;
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-  return z ^ (z >> 31);
-}
 
 class Rng {
  public:

@@ -2,6 +2,7 @@
 // includes miso/register_task.hpp, so the CPU solvers and the training loss are instantiated here.
 #include "register_unicycle.hpp"
 
+#include "kernels/common/splitmix64.hpp"
 #include "miso/register_task.hpp"
 #include "miso/task_registry.hpp"
 #include "unicycle_task.hpp"
@@ -14,16 +15,11 @@ void register_unicycle_cuda();  // unicycle_cuda.cu
 
 namespace {
 
-// splitmix64: a tiny reproducible stream, enough for a sampler (any seeded RNG will do).
+// miso's splitmix64 (kernels/common/splitmix64.hpp): a tiny reproducible stream, enough for a
+// sampler (any seeded RNG will do).
 struct SplitMix {
   std::uint64_t s;
-  double uniform(double lo, double hi) {
-    std::uint64_t z = (s += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    z ^= z >> 31;
-    return lo + (hi - lo) * (static_cast<double>(z >> 11) * 0x1.0p-53);
-  }
+  double uniform(double lo, double hi) { return lo + (hi - lo) * miso::splitmix64_unit(miso::splitmix64_next(s)); }
 };
 
 }  // namespace

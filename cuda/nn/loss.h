@@ -43,7 +43,7 @@ bool has_loss_kernels(const std::string& task);
 //! The task's launcher (for callers that run many losses of one task); throws miso::Error naming the
 //! task and how to register it when there is none. miso_loss is this plus the call.
 LaunchLossFn loss_kernels(const std::string& task);
-//! Registers the loss kernels of the built-in tasks (toy, cartpole, reacher, driving).
+//! Registers the loss kernels of the built-in tasks (BuiltinTasks, kernels/tasks/builtin_tasks.hpp).
 void register_builtin_loss_kernels();
 
 }  // namespace miso::cuda::train

@@ -1,6 +1,7 @@
-// The four built-in tasks, registered through the same make_task_entry<Task>() a user's task uses
-// (miso/register_task.hpp): their traits are the paper's per-task tables (spec/reference.md §1, §3,
-// §9, §10), their samplers draw the reference implementations' own instances.
+// The built-in tasks (listed in kernels/tasks/builtin_tasks.hpp), registered through the same
+// make_task_entry<Task>() a user's task uses (miso/register_task.hpp): their traits are the paper's
+// per-task tables (spec/reference.md §1, §3, §9, §10), their samplers draw the reference
+// implementations' own instances.
 #include <cmath>
 #include <memory>
 #include <vector>
@@ -8,10 +9,7 @@
 #include "host/core/numpy_random.hpp"
 #include "host/tasks/driving_scenario.hpp"
 #include "host/tasks/reacher_mujoco.hpp"
-#include "kernels/tasks/cartpole.hpp"
-#include "kernels/tasks/driving.hpp"
-#include "kernels/tasks/reacher.hpp"
-#include "kernels/tasks/toy.hpp"
+#include "kernels/tasks/builtin_tasks.hpp"
 #include "miso/register_task.hpp"
 
 namespace miso {
@@ -82,64 +80,69 @@ class DrivingEnvironment final : public Environment {
   double t_ = 0;
 };
 
+// One entry per built-in task (kernels/tasks/builtin_tasks.hpp lists them): its traits, sampler and plants.
+TaskEntry builtin_entry(ToyTask) {
+  TaskTraits t;
+  t.description = "the paper's 1-D two-well example (reference.md §10)";
+  t.episode_steps = 5;
+  t.loss_ctrl = 0.1;
+  t.loss_state = 1.0;
+  t.loss_pd = 1.0;
+  t.loss_pd_mix = 0.1;
+  t.loss_pd_scale = 1.0;
+  t.reference_format = ReferenceFormat::GoalOrNothing;
+  t.toy_network = true;
+  return make_task_entry<ToyTask>(t, &sample_toy);
+}
+
+TaskEntry builtin_entry(CartpoleTask) {
+  TaskTraits t;
+  t.description = "cart-pole swing-up to a goal position, box-DDP";
+  t.episode_steps = 50;
+  t.loss_ctrl = 1.0;
+  t.loss_state = 0.01;
+  t.loss_pd = 0.01;
+  t.wrap_angle_features = true;
+  return make_task_entry<CartpoleTask>(t, &sample_cartpole);
+}
+
+TaskEntry builtin_entry(ReacherTask) {
+  TaskTraits t;
+  t.description = "two-link planar reacher (dm_control), MPPI";
+  t.optimizer = Optimizer::Mppi;
+  t.episode_steps = 250;
+  t.learning_rate = 1e-3;
+  t.loss_ctrl = 100.0;
+  t.loss_state = 0.0;
+  t.loss_pd = 0.1;
+  t.reference_format = ReferenceFormat::GoalOrNothing;
+  TaskEntry e = make_task_entry<ReacherTask>(t, &sample_reacher);
+  // MuJoCo itself as the closed loop's plant, where miso is built with it (--plant mujoco).
+  if (host::have_mujoco()) e.plants["mujoco"] = [](std::uint64_t seed) { return host::make_reacher_mujoco_environment(seed); };
+  return e;
+}
+
+TaskEntry builtin_entry(DrivingTask) {
+  TaskTraits t;
+  t.description = "autonomous driving on procedural scenarios (nuPlan's bicycle), iLQR";
+  t.optimizer = Optimizer::Ilqr;
+  t.episode_steps = 150;
+  t.learning_rate = 1e-4;
+  t.loss_ctrl = 5.0;
+  t.loss_state = 0.005;
+  t.loss_pd = 0.1;
+  t.reference_format = ReferenceFormat::Trajectory;
+  t.resimulate_warm_start = true;
+  return make_task_entry<DrivingTask>(t, &host::sample_driving_problem, [](std::uint64_t seed) -> std::unique_ptr<Environment> {
+    return std::make_unique<DrivingEnvironment>(seed);
+  });
+}
+
 }  // namespace
 
 std::vector<TaskEntry> builtin_task_entries() {
   std::vector<TaskEntry> v;
-  {
-    TaskTraits t;
-    t.description = "the paper's 1-D two-well example (reference.md §10)";
-    t.episode_steps = 5;
-    t.loss_ctrl = 0.1;
-    t.loss_state = 1.0;
-    t.loss_pd = 1.0;
-    t.loss_pd_mix = 0.1;
-    t.loss_pd_scale = 1.0;
-    t.reference_format = ReferenceFormat::GoalOrNothing;
-    t.toy_network = true;
-    v.push_back(make_task_entry<ToyTask>(t, &sample_toy));
-  }
-  {
-    TaskTraits t;
-    t.description = "cart-pole swing-up to a goal position, box-DDP";
-    t.episode_steps = 50;
-    t.loss_ctrl = 1.0;
-    t.loss_state = 0.01;
-    t.loss_pd = 0.01;
-    t.wrap_angle_features = true;
-    v.push_back(make_task_entry<CartpoleTask>(t, &sample_cartpole));
-  }
-  {
-    TaskTraits t;
-    t.description = "two-link planar reacher (dm_control), MPPI";
-    t.optimizer = Optimizer::Mppi;
-    t.episode_steps = 250;
-    t.learning_rate = 1e-3;
-    t.loss_ctrl = 100.0;
-    t.loss_state = 0.0;
-    t.loss_pd = 0.1;
-    t.reference_format = ReferenceFormat::GoalOrNothing;
-    TaskEntry e = make_task_entry<ReacherTask>(t, &sample_reacher);
-    // MuJoCo itself as the closed loop's plant, where miso is built with it (--plant mujoco).
-    if (host::have_mujoco()) e.plants["mujoco"] = [](std::uint64_t seed) { return host::make_reacher_mujoco_environment(seed); };
-    v.push_back(std::move(e));
-  }
-  {
-    TaskTraits t;
-    t.description = "autonomous driving on procedural scenarios (nuPlan's bicycle), iLQR";
-    t.optimizer = Optimizer::Ilqr;
-    t.episode_steps = 150;
-    t.learning_rate = 1e-4;
-    t.loss_ctrl = 5.0;
-    t.loss_state = 0.005;
-    t.loss_pd = 0.1;
-    t.reference_format = ReferenceFormat::Trajectory;
-    t.resimulate_warm_start = true;
-    v.push_back(make_task_entry<DrivingTask>(t, &host::sample_driving_problem,
-                                             [](std::uint64_t seed) -> std::unique_ptr<Environment> {
-                                               return std::make_unique<DrivingEnvironment>(seed);
-                                             }));
-  }
+  BuiltinTasks::for_each([&](auto task) { v.push_back(builtin_entry(task)); });
   return v;
 }
 

@@ -28,19 +28,18 @@ struct FusedShape {
 
 ForwardOffsets make_offsets(const nn::TransformerConfig& c) {
   MISO_CHECK(c.n_layer <= kForwardMaxLayers, "CUDA forward: at most ", kForwardMaxLayers, " layers (got ", c.n_layer, ")");
-  const auto specs = nn::param_layout(c);
+  const nn::TransformerParamLayout p = nn::transformer_param_layout(c);
   ForwardOffsets f{};
   f.n_layer = c.n_layer; f.T = c.src_len; f.C = c.n_embd; f.NH = c.n_head; f.src_dim = c.src_dim;
   f.OUT = c.K * c.out_dim; f.output_tanh = c.output_tanh ? 1 : 0;
-  size_t i = 0;
-  f.enc_w = specs[i++].offset; f.enc_b = specs[i++].offset; f.pos = specs[i++].offset;
+  f.enc_w = p.enc_w; f.enc_b = p.enc_b; f.pos = p.pos;
   for (int l = 0; l < c.n_layer; ++l) {
-    f.ln1[l] = specs[i++].offset; f.qkv[l] = specs[i++].offset; f.proj[l] = specs[i++].offset;
-    f.ln2[l] = specs[i++].offset; f.fc[l] = specs[i++].offset; f.mlp[l] = specs[i++].offset;
+    const long long at = p.layer(l);
+    f.ln1[l] = at + p.ln1; f.qkv[l] = at + p.qkv; f.proj[l] = at + p.proj;
+    f.ln2[l] = at + p.ln2; f.fc[l] = at + p.fc; f.mlp[l] = at + p.mlp;
   }
-  ++i;  // ln_f, unused
-  f.dec_w = specs[i++].offset; f.dec_b = specs[i++].offset;
-  f.per_member = nn::param_count(c);
+  f.dec_w = p.dec_w; f.dec_b = p.dec_b;  // ln_f (p.lnf) is unused
+  f.per_member = p.count;
   return f;
 }
 

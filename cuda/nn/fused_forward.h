@@ -30,7 +30,8 @@ const char* forward_impl_name(ForwardImpl impl);
 
 inline constexpr int kForwardMaxLayers = 16;
 
-//! Offsets (in floats, within one member) of every tensor of param_layout, for the kernel.
+//! Offsets (in floats, within one member) of every tensor, from nn::transformer_param_layout
+//! (kernels/nn/transformer_layout.hpp), for the kernel.
 struct ForwardOffsets {
   int n_layer, T, C, NH, src_dim, OUT, output_tanh;
   long long enc_w, enc_b, pos, dec_w, dec_b;

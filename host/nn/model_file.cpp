@@ -161,13 +161,9 @@ void model_to_safetensors(const Model& model, io::SafeTensors& st) {
 
 namespace {
 
-// Parameters of one member, computed without forming the layout (which holds 6 entries per layer)
+// Parameters of one member, computed without forming param_layout (which holds 6 entries per layer)
 // and in 128 bits, so that any metadata can be compared with the tensors present.
-__int128 param_count_wide(const TransformerConfig& c) {
-  const __int128 C = c.n_embd, KO = static_cast<__int128>(c.K) * c.out_dim;
-  return C * c.src_dim + C + static_cast<__int128>(c.src_len) * C + static_cast<__int128>(c.n_layer) * (12 * C * C + 2 * C) + C +
-         KO * C + KO;
-}
+__int128 param_count_wide(const TransformerConfig& c) { return transformer_param_layout<__int128>(c).count; }
 
 std::string architecture_string(const TransformerConfig& c, int members) {
   return "n_layer " + std::to_string(c.n_layer) + ", n_head " + std::to_string(c.n_head) + ", n_embd " + std::to_string(c.n_embd) +

@@ -37,59 +37,61 @@ void check_config(const TransformerConfig& c) {
 }
 
 std::vector<ParamSpec> param_layout(const TransformerConfig& c) {
+  const TransformerParamLayout p = transformer_param_layout(c);
   std::vector<ParamSpec> v;
-  int64_t off = 0;
-  auto add = [&](std::string name, std::vector<int64_t> shape, bool trainable = true) {
+  // Names and shapes here, offsets from the layout: each tensor must start where the one before ends.
+  auto add = [&](std::string name, int64_t offset, std::vector<int64_t> shape, bool trainable = true) {
     int64_t n = 1;
     for (auto d : shape) n *= d;
-    v.push_back({std::move(name), std::move(shape), off, n, trainable});
-    off += n;
+    const int64_t expected = v.empty() ? 0 : v.back().offset + v.back().size;
+    MISO_CHECK(offset == expected, "param_layout: ", name, " at ", offset, ", transformer_param_layout has ", expected);
+    v.push_back({std::move(name), std::move(shape), offset, n, trainable});
   };
-  const int64_t C = c.n_embd;
-  add("transformer.src_enc.weight", {C, c.src_dim});
-  add("transformer.src_enc.bias", {C});
-  add("transformer.time_emb.emb.weight", {c.src_len, C});
+  const int64_t C = c.n_embd, OUT = static_cast<int64_t>(c.K) * c.out_dim;
+  add("transformer.src_enc.weight", p.enc_w, {C, c.src_dim});
+  add("transformer.src_enc.bias", p.enc_b, {C});
+  add("transformer.time_emb.emb.weight", p.pos, {c.src_len, C});
   for (int l = 0; l < c.n_layer; ++l) {
-    const std::string p = "transformer.h." + std::to_string(l) + ".";
-    add(p + "ln_1.weight", {C});
-    add(p + "attn.c_attn.weight", {3 * C, C});
-    add(p + "attn.c_proj.weight", {C, C});
-    add(p + "ln_2.weight", {C});
-    add(p + "mlp.c_fc.weight", {4 * C, C});
-    add(p + "mlp.c_proj.weight", {C, 4 * C});
+    const std::string name = "transformer.h." + std::to_string(l) + ".";
+    const int64_t at = p.layer(l);
+    add(name + "ln_1.weight", at + p.ln1, {C});
+    add(name + "attn.c_attn.weight", at + p.qkv, {3 * C, C});
+    add(name + "attn.c_proj.weight", at + p.proj, {C, C});
+    add(name + "ln_2.weight", at + p.ln2, {C});
+    add(name + "mlp.c_fc.weight", at + p.fc, {4 * C, C});
+    add(name + "mlp.c_proj.weight", at + p.mlp, {C, 4 * C});
   }
-  add("transformer.ln_f.weight", {C}, false);
-  add("dec.weight", {static_cast<int64_t>(c.K) * c.out_dim, C});
-  add("dec.bias", {static_cast<int64_t>(c.K) * c.out_dim});
+  add("transformer.ln_f.weight", p.lnf, {C}, false);
+  add("dec.weight", p.dec_w, {OUT, C});
+  add("dec.bias", p.dec_b, {OUT});
+  MISO_CHECK(v.back().offset + v.back().size == p.count, "param_layout: ", v.back().offset + v.back().size,
+             " parameters, transformer_param_layout has ", p.count);
   return v;
 }
 
-int64_t param_count(const TransformerConfig& c) {
-  const auto v = param_layout(c);
-  return v.back().offset + v.back().size;
-}
+int64_t param_count(const TransformerConfig& c) { return transformer_param_layout(c).count; }
 
 template <class P>
 TransformerTensors<P> carve_tensors(const TransformerConfig& c, P base) {
-  const auto specs = param_layout(c);
-  size_t i = 0;
-  auto next = [&]() { return base + specs[i++].offset; };
+  const TransformerParamLayout p = transformer_param_layout(c);
   TransformerTensors<P> t;
-  t.enc_w = next();
-  t.enc_b = next();
-  t.pos = next();
+  t.enc_w = base + p.enc_w;
+  t.enc_b = base + p.enc_b;
+  t.pos = base + p.pos;
   t.layers.resize(c.n_layer);
-  for (auto& L : t.layers) {
-    L.ln1_w = next();
-    L.qkv_w = next();
-    L.proj_w = next();
-    L.ln2_w = next();
-    L.fc_w = next();
-    L.mlp_w = next();
+  for (int l = 0; l < c.n_layer; ++l) {
+    auto& L = t.layers[l];
+    const P at = base + p.layer(l);
+    L.ln1_w = at + p.ln1;
+    L.qkv_w = at + p.qkv;
+    L.proj_w = at + p.proj;
+    L.ln2_w = at + p.ln2;
+    L.fc_w = at + p.fc;
+    L.mlp_w = at + p.mlp;
   }
-  t.lnf_w = next();
-  t.dec_w = next();
-  t.dec_b = next();
+  t.lnf_w = base + p.lnf;
+  t.dec_w = base + p.dec_w;
+  t.dec_b = base + p.dec_b;
   return t;
 }
 

@@ -9,9 +9,16 @@
 #include <vector>
 
 #include "host/nn/layers.hpp"
+#include "kernels/nn/transformer_layout.hpp"
 #include "miso/nn/model.hpp"
 
 namespace miso::nn {
+
+//! The flat parameter layout of a configuration (the one definition: kernels/nn/transformer_layout.hpp).
+template <class I = int64_t>
+BasicTransformerParamLayout<I> transformer_param_layout(const TransformerConfig& c) {
+  return transformer_param_layout<I>(c.src_dim, c.src_len, c.n_embd, c.n_layer, static_cast<I>(c.K) * c.out_dim);
+}
 
 //! One parameter tensor in the flat array: its state_dict name, shape and offset.
 struct ParamSpec {
@@ -20,6 +27,7 @@ struct ParamSpec {
   int64_t offset = 0, size = 0;
   bool trainable = true;  //!< false for ln_f (constructed by the reference but never used: no gradient)
 };
+//! Every tensor in state_dict order, offsets from transformer_param_layout.
 std::vector<ParamSpec> param_layout(const TransformerConfig& cfg);
 int64_t param_count(const TransformerConfig& cfg);
 //! Throws miso::Error unless the configuration is usable (positive sizes, n_embd divisible by n_head).

@@ -14,7 +14,12 @@ set(MISO_CUDA_SOURCES
 # miso_cuda links it (register_backend() registers its per-task loss kernels and the GPU trainer).
 add_library(miso_cuda_train STATIC
   ${CMAKE_CURRENT_SOURCE_DIR}/device_info.cu
-  ${CMAKE_CURRENT_SOURCE_DIR}/nn/train_layers.cu
+  ${CMAKE_CURRENT_SOURCE_DIR}/nn/train_linear.cu
+  ${CMAKE_CURRENT_SOURCE_DIR}/nn/train_layernorm.cu
+  ${CMAKE_CURRENT_SOURCE_DIR}/nn/train_attention.cu
+  ${CMAKE_CURRENT_SOURCE_DIR}/nn/train_pointwise.cu
+  ${CMAKE_CURRENT_SOURCE_DIR}/nn/train_dropout.cu
+  ${CMAKE_CURRENT_SOURCE_DIR}/nn/train_adamw.cu
   ${CMAKE_CURRENT_SOURCE_DIR}/nn/loss.cu
   ${CMAKE_CURRENT_SOURCE_DIR}/nn/loss_builtin.cu
   ${CMAKE_CURRENT_SOURCE_DIR}/nn/transformer_train.cu

@@ -3,8 +3,11 @@
 // masks), with the GEMMs on cuBLAS and the rest in hand-written kernels. Every function is
 // asynchronous on the stream it is given (cuBLAS calls on the Blas handle's stream). Instantiated for
 // float and double (double: for tight agreement tests against the CPU in double).
-// Tested against host/nn/layers.hpp on random inputs in tests/cuda/train_layers_test.cpp.
-// g++-readable: no __global__ here.
+// One file per layer kind: train_linear.cu (with Blas), train_layernorm.cu, train_attention.cu,
+// train_pointwise.cu (GELU, tanh, elementwise, positions), train_dropout.cu, train_adamw.cu (AdamW,
+// clipping); their shared launch helpers are in train_common.cuh. Every reduction runs in an order
+// fixed by the sizes alone, so results repeat run to run. Tested against host/nn/layers.hpp on
+// random inputs in tests/cuda/train_layers_test.cpp. g++-readable: no __global__ here.
 #pragma once
 
 #include <cuda_runtime_api.h>

@@ -27,13 +27,18 @@ std::vector<float> tile_with_noise(const std::vector<float>& base /*(B,H,NU)*/, 
   return out;
 }
 
-Proposer model_proposer(const InitializerSetup& s, const std::string& file, int K) {
+std::shared_ptr<const nn::Model> load_proposal_model(const InitializerSetup& s, const std::string& file, int K) {
   const std::string path = model_path(s.models_dir, s.task, file, K);
   auto model = std::make_shared<nn::Model>(nn::load_model(path));
   MISO_CHECK(model->task == s.task, path, " is a model for task '", model->task, "', not '", s.task, "'");
   if (model->kind == nn::ModelKind::Ensemble && model->candidates() > K) model->members.resize(K);
   MISO_CHECK(model->candidates() == K, path, " proposes ", model->candidates(), " candidates but K = ", K,
              " was asked for (train one with --K ", K, " or name it ", file, "-K", K, ".safetensors)");
+  return model;
+}
+
+Proposer model_proposer(const InitializerSetup& s, const std::string& file, int K) {
+  const std::shared_ptr<const nn::Model> model = load_proposal_model(s, file, K);
   return [model](const InitializerInput& in) {
     return nn::predict_candidates(*model, in.x0, in.reference, in.ws_controls, in.ws_states, in.B);
   };

@@ -6,7 +6,6 @@
 #include "host/nn/scaler.hpp"
 #include "kernels/common/math.hpp"
 #include "miso/error.hpp"
-#include "kernels/common/math.hpp"
 #include "miso/task_registry.hpp"
 
 namespace miso::nn {
@@ -17,14 +16,11 @@ std::vector<float> build_features(const Model& model, const float* refs, const f
   return src;
 }
 
-std::vector<float> predict_candidates(const Model& model, const float* x0s, const float* refs, const float* ws_controls,
-                                      const float* ws_states, int B) {
+std::vector<float> network_input(const Model& model, const float* x0s, const float* refs, const float* ws_controls,
+                                 const float* ws_states, int B) {
   (void)x0s;
-  MISO_CHECK(B >= 0, "predict_candidates: negative batch");
-  MISO_CHECK(!model.members.empty(), "predict_candidates: the model has no weights");
   const TaskShape ts = task_shape(model.task);
-  const int nx = ts.nx, nu = ts.nu, H = ts.horizon, K = model.candidates();
-  std::vector<float> src;
+  const int nx = ts.nx, H = ts.horizon;
   const TaskEntry& task = find_task(model.task);
   if (task.traits.wrap_angle_features) {
     // The cart-pole reference wraps theta of the goal and the warm-start states before predicting (§2.3).
@@ -34,10 +30,18 @@ std::vector<float> predict_candidates(const Model& model, const float* x0s, cons
       r[i] = static_cast<float>(km::wrap_angle(static_cast<double>(r[i])));
       w[i] = static_cast<float>(km::wrap_angle(static_cast<double>(w[i])));
     }
-    src = build_features(model, r.data(), ws_controls, w.data(), B);
-  } else {
-    src = build_features(model, refs, ws_controls, ws_states, B);
+    return build_features(model, r.data(), ws_controls, w.data(), B);
   }
+  return build_features(model, refs, ws_controls, ws_states, B);
+}
+
+std::vector<float> predict_candidates(const Model& model, const float* x0s, const float* refs, const float* ws_controls,
+                                      const float* ws_states, int B) {
+  MISO_CHECK(B >= 0, "predict_candidates: negative batch");
+  MISO_CHECK(!model.members.empty(), "predict_candidates: the model has no weights");
+  const TaskShape ts = task_shape(model.task);
+  const int nu = ts.nu, H = ts.horizon, K = model.candidates();
+  const std::vector<float> src = network_input(model, x0s, refs, ws_controls, ws_states, B);
   std::vector<float> y(static_cast<size_t>(B) * H * K * nu);
   model_forward(model, src.data(), B, y.data());
   // (B, H, K, nu) standardized -> (B, K, H, nu) physical

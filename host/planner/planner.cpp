@@ -4,12 +4,34 @@
 #include "miso/planner.hpp"
 
 #include <cmath>
+#include <mutex>
 
 #include "miso/error.hpp"
 #include "miso/task_registry.hpp"
 #include "miso/warm_start.hpp"
 
 namespace miso {
+
+namespace {
+struct PlanStepSlot {
+  std::mutex mu;
+  std::function<DevicePlanStep(const DevicePlanSetup&)> factory;
+};
+PlanStepSlot& cuda_plan_step_slot() {
+  static PlanStepSlot s;
+  return s;
+}
+}  // namespace
+
+void set_cuda_plan_step(std::function<DevicePlanStep(const DevicePlanSetup&)> factory) {
+  std::lock_guard<std::mutex> lock(cuda_plan_step_slot().mu);
+  cuda_plan_step_slot().factory = std::move(factory);
+}
+
+bool has_cuda_plan_step() {
+  std::lock_guard<std::mutex> lock(cuda_plan_step_slot().mu);
+  return static_cast<bool>(cuda_plan_step_slot().factory);
+}
 
 PlannerOptions default_planner_options(const std::string& task) {
   PlannerOptions o;
@@ -40,6 +62,26 @@ Planner::Planner(PlannerOptions options) : o_(std::move(options)) {
   propose_ = make_proposer(*entry_, s);
   selection_ = violation_selection<float>(o_.violation_beta >= 0 ? o_.violation_beta : find_task(o_.task).traits.violation_beta);
   candidates_ = propose_ ? initializer_candidates(*entry_, o_.K) : 1;
+  if (o_.backend != Backend::Cuda) return;
+  MISO_CHECK(find_task(o_.task).cuda_solve<float>() != nullptr, "planner: task '", o_.task,
+             "' has no CUDA solve: build miso with CUDA and call miso::cuda::register_backend() (built-in tasks) or "
+             "miso::cuda::register_task<Task>() (your own), or use backend cpu");
+  // A model's candidates (no maker of its own): the whole step can run on the device.
+  const bool model_initializer = !entry_->make && !entry_->model.empty() && entry_->proposes != CandidateCount::None;
+  std::function<DevicePlanStep(const DevicePlanSetup&)> factory;
+  {
+    std::lock_guard<std::mutex> lock(cuda_plan_step_slot().mu);
+    factory = cuda_plan_step_slot().factory;
+  }
+  if (!o_.device_forward || !model_initializer || !factory) return;
+  DevicePlanSetup d;
+  d.task = o_.task;
+  d.model = load_proposal_model(s, entry_->model, initializer_proposals(*entry_, o_.K));
+  d.warm_start_slot = entry_->with_warm_start;
+  d.solver = solver();
+  d.mode = o_.mode;
+  d.selection = selection_;
+  device_ = factory(d);
 }
 
 std::vector<float> Planner::candidates(const ProblemBatch<float>& pb, const float* ws_u, const float* ws_x) const {
@@ -69,6 +111,12 @@ std::vector<float> Planner::candidates(const ProblemBatch<float>& pb, const floa
 }
 
 SolveResult<float> Planner::plan(const ProblemBatch<float>& pb, const float* ws_u, const float* ws_x) const {
+  if (device_) {
+    MISO_CHECK(pb.task == o_.task, "planner for task '", o_.task, "' was given problems of task '", pb.task, "'");
+    validate(pb);
+    MISO_CHECK(ws_u != nullptr && ws_x != nullptr, "planner: the warm start (controls and states) is required");
+    return device_(pb, ws_u, ws_x);
+  }
   const std::vector<float> c = candidates(pb, ws_u, ws_x);
   return solve<float>(pb, c.data(), candidates_, solver(), o_.mode, selection_, o_.backend);
 }

@@ -16,12 +16,16 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "miso/task_registry.hpp"
 
 namespace miso {
+namespace nn {
+struct Model;
+}
 
 //! B problem instances, float32, physical units.
 struct InitializerInput {
@@ -96,6 +100,8 @@ Proposer make_proposer(const InitializerEntry& e, const InitializerSetup& setup)
 //! first K). Loads model_path(setup.models_dir, setup.task, file, K) now; throws if it is missing,
 //! for another task, or proposes another number of candidates.
 Proposer model_proposer(const InitializerSetup& setup, const std::string& file, int K);
+//! The model model_proposer proposes with (loaded and checked the same way), for a backend that runs it itself.
+std::shared_ptr<const nn::Model> load_proposal_model(const InitializerSetup& setup, const std::string& file, int K);
 
 //! K copies of base (B, H, NU) plus N(0, sigma^2) noise from the Philox stream (seed; id, 0x9E37, k):
 //! the perturbation baselines. Returns (B, K, H, NU).

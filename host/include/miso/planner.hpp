@@ -12,14 +12,17 @@
 //   miso::SolveResult<float> r = planner.plan(problems, ws_u, ws_x);
 //   const float* u = r.selected_controls(0);                    // execute u[0], shift, repeat
 //
-// Backends: Backend::Cpu runs the initializer and the solver on the host (Eigen/OpenMP).
-// Backend::Cuda runs the solver, Λ and the rollouts on the GPU (cuda/solvers/solve.h, registered by
-// miso::cuda::register_backend()); the initializer's forward pass still runs on the host and its
-// candidates are uploaded with the problems (the fully on-device step, fused forward included, is
-// bench/cuda/cuda_bench.cpp's MisoStep and not yet behind this object).
+// Backends: Backend::Cpu runs the initializer and the solver on the host (Eigen/OpenMP). Backend::Cuda
+// runs the solver, its rollouts and Λ on the GPU (cuda/solvers/solve.h); for an initializer that is a
+// model's candidates (regression, multi-output, ensemble, MISO pd/wta/mix and MISO*) the whole step
+// stays on the device (cuda/planner/device_step.cu: the features go up, the fused forward writes the
+// candidates where the solver reads them, one CUDA graph per batch size), installed by
+// miso::cuda::register_planner_step(); the perturbation baselines propose on the host.
 #pragma once
 
 #include <cstdint>
+#include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -41,7 +44,26 @@ struct PlannerOptions {
   Mode mode = Mode::Single;                //!< single: Λ on the initial candidates, one solve; multiple: solve all, then Λ
   double violation_beta = -1;              //!< Λ: argmin J + beta * violation; < 0: the task's default
   Backend backend = Backend::Cpu;
+  //! Backend::Cuda and a model initializer: the forward on the GPU too (the whole step on the device);
+  //! false: the forward on the host, the solve on the GPU.
+  bool device_forward = true;
 };
+
+//! What a backend's whole-step implementation is made from: a model initializer's model (its K
+//! candidates), whether the warm start is candidate 0, the budget, mode and Λ.
+struct DevicePlanSetup {
+  std::string task;
+  std::shared_ptr<const nn::Model> model;
+  bool warm_start_slot = false;
+  SolverOptions solver;
+  Mode mode = Mode::Single;
+  Selection<float> selection;
+};
+//! One step on the device for B problems and their warm starts (Planner::plan's contract).
+using DevicePlanStep = std::function<SolveResult<float>(const ProblemBatch<float>&, const float* ws_controls, const float* ws_states)>;
+//! The CUDA backend installs its factory here (host/ never includes CUDA); empty: none installed.
+void set_cuda_plan_step(std::function<DevicePlanStep(const DevicePlanSetup&)> factory);
+bool has_cuda_plan_step();
 
 //! The paper's settings for a task: its optimizer at the online and oracle presets, the warm start.
 PlannerOptions default_planner_options(const std::string& task);
@@ -76,12 +98,15 @@ class Planner {
   const Selection<float>& selection() const { return selection_; }
   //! Whether candidate 0 is the warm start (MISO*, the warm start alone, the oracle).
   bool warm_start_is_candidate_0() const { return entry_->with_warm_start; }
+  //! Whether plan() runs the whole step on the device (Backend::Cuda, a model initializer, device_forward).
+  bool step_on_device() const { return static_cast<bool>(device_); }
 
  private:
   PlannerOptions o_;
   TaskShape shape_;
   const InitializerEntry* entry_ = nullptr;
   Proposer propose_;  // empty: the warm start alone
+  DevicePlanStep device_;  // set: the whole step on the device
   Selection<float> selection_;
   int candidates_ = 0;
 };

@@ -152,6 +152,10 @@ TEST(Planner, BadOptionsAreNamedBeforeAnySolve) {
   EXPECT_NE(error_of([&] { ws.plan(d.pb, d.ws_u.data(), d.ws_x.data()); }).find("driving"), std::string::npos);
   const Batch c = sampled("cartpole", 2, 1);
   EXPECT_NE(error_of([&] { ws.plan(c.pb, nullptr, nullptr); }).find("warm start"), std::string::npos);
+  // the CUDA backend where no CUDA solve is registered (this test registers none): named before any solve
+  PlannerOptions cuda = default_planner_options("cartpole");
+  cuda.backend = Backend::Cuda;
+  EXPECT_NE(error_of([&] { Planner p(cuda); }).find("has no CUDA solve"), std::string::npos);
   // a NaN in a problem is named by the solve API's validation
   Batch bad = c;
   bad.pb.x0[1] = std::nanf("");

@@ -16,6 +16,11 @@ namespace miso::nn {
 std::vector<float> predict_candidates(const Model& model, const float* x0s, const float* refs, const float* ws_controls,
                                       const float* ws_states, int B);
 
+//! What predict_candidates feeds the network for these problems: the cart-pole angles wrapped first
+//! where the task asks for it (TaskTraits::wrap_angle_features), then build_features. (B, H, src_dim).
+std::vector<float> network_input(const Model& model, const float* x0s, const float* refs, const float* ws_controls,
+                                 const float* ws_states, int B);
+
 //! The standardized network input (B, H, nx + nu) for the same arguments (what predict feeds the net).
 std::vector<float> build_features(const Model& model, const float* refs, const float* ws_controls, const float* ws_states, int B);
 

@@ -1,12 +1,13 @@
 // Device-side pieces every GPU solver shares: tiny row-major matrix products, the rollout that
-// defines a candidate's cost (must agree with host::rollout in miso/solvers/common.hpp, the
-// reference), the device wall clock, and the POD views the kernels receive by value.
+// defines a candidate's cost (kernels/solvers/rollout.hpp, the function host::rollout is), the
+// device wall clock, and the POD views the kernels receive by value.
 // nvcc only.
 #pragma once
 
 #include <stdint.h>
 
 #include "kernels/common/math.hpp"
+#include "kernels/solvers/rollout.hpp"
 
 #ifndef MISO_DEV
 #define MISO_DEV __device__ __forceinline__
@@ -136,28 +137,8 @@ struct Deadline {
   MISO_DEV bool passed() const { return active && globaltimer_ns() >= at; }
 };
 
-template <class S>
-MISO_DEV bool all_finite(const S* a, int n) {
-  for (int i = 0; i < n; ++i)
-    if (!km::isfinite(a[i])) return false;
-  return true;
-}
-
-//! host::rollout on the device: u (H,NU) from x0, applied controls to u_applied (may alias u),
-//! states to x ((H+1),NX); returns J.
-template <class Task, class S>
-MISO_DEV S rollout(const typename Task::Params& p, const S* x0, const S* ref, const S* u, S* u_applied, S* x) {
-  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
-  for (int i = 0; i < NX; ++i) x[i] = x0[i];
-  S J = S(0);
-  for (int t = 0; t < H; ++t) {
-    S ua[NU];
-    Task::template step<S>(p, x + t * NX, u + t * NU, x + (t + 1) * NX, ua);
-    for (int j = 0; j < NU; ++j) u_applied[t * NU + j] = ua[j];
-    J += Task::template stage_cost<S>(p, t, x + t * NX, ua, ref + t * NX);
-  }
-  J += Task::template terminal_cost<S>(p, x + H * NX, ref + H * NX);
-  return J;
-}
+//! host::rollout and all_finite on the device: the same functions (kernels/solvers/rollout.hpp).
+using ::miso::contract::all_finite;
+using ::miso::contract::rollout;
 
 }  // namespace miso::cuda::dev

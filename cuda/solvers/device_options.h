@@ -20,6 +20,13 @@ struct MppiOpt {
   double lambda;
   uint64_t seed;
 };
+struct CemOpt {
+  int iterations, samples;
+  int n_elite;               //!< contract::cem_elite_count(elite_fraction, samples)
+  double momentum;
+  double std0[kMaxDim];      //!< (NU) initial std per control
+  uint64_t seed;
+};
 struct IlqrOpt {
   int iterations;
   double q_tr[kMaxDim];      //!< (NX) state trust-region diagonal
@@ -30,6 +37,7 @@ struct Options {
   BoxDdpOpt boxddp;
   MppiOpt mppi;
   IlqrOpt ilqr;
+  CemOpt cem;
   uint64_t wall_ns;          //!< 0: no wall-clock budget
 };
 

@@ -1,6 +1,6 @@
 // MPPI for one candidate on the device: a port of miso/solvers/mppi.hpp (the reference; the math
-// and the noise mapping are documented there). The noise comes from the same Philox mapping
-// (mppi_standard_normal), so CPU and GPU draw the same ε for the same seed. Nothing of size
+// and the noise mapping are documented there). The noise comes from the same Philox mapping and
+// clamp (kernels/solvers/noise.hpp), so CPU and GPU draw the same ε for the same seed. Nothing of size
 // samples x H x NU is stored: ε̃ is recomputed from the counter when the weighted sum is formed;
 // the sample scores S_k live in `total` (samples doubles per candidate, global memory).
 // Two versions: one thread per candidate, and one warp per candidate (lane l takes samples
@@ -9,7 +9,7 @@
 
 #include "cuda/solvers/device_common.cuh"
 #include "cuda/solvers/device_options.h"
-#include "kernels/common/philox.hpp"
+#include "kernels/solvers/noise.hpp"
 
 namespace miso::cuda::dev {
 
@@ -17,11 +17,10 @@ namespace miso::cuda::dev {
 template <class Task, class S>
 MISO_DEV S mppi_noise(const MppiOpt& opt, uint32_t problem_id, uint32_t candidate, uint32_t update, int k, int i, S ui,
                       const S* lb, const S* ub, S* v_out) {
-  constexpr int NU = Task::NU, H = Task::H;
+  constexpr int NU = Task::NU;
   const int t = i / NU, j = i % NU;
-  const uint32_t n = (static_cast<uint32_t>(k) * H + static_cast<uint32_t>(t)) * NU + static_cast<uint32_t>(j);
-  const double z = philox_normal(opt.seed, problem_id, candidate, update, n);
-  const S v = km::max_s(km::min_s(S(ui + S(opt.sigma[j] * z)), ub[j]), lb[j]);
+  const double z = contract::mppi_standard_normal<Task>(opt.seed, problem_id, candidate, update, k, t, j);
+  const S v = contract::mppi_perturbed<S>(ui, opt.sigma[j], z, lb[j], ub[j]);
   if (v_out) *v_out = v;
   return v - ui;
 }

@@ -14,6 +14,7 @@
 #include "cuda/common/check.h"
 #include "cuda/nn/loss.h"
 #include "cuda/nn/train_device.h"
+#include "kernels/solvers/noise.hpp"
 #include "miso/error.hpp"
 #include "miso/tasks.hpp"
 
@@ -26,43 +27,55 @@ void launch_solve_task(const SolveView<S>& v, const dev::Options& o, Mode mode, 
 const char* solver_impl_name(SolverImpl impl) {
   return impl == SolverImpl::warp_per_candidate ? "warp_per_candidate" : "thread_per_candidate";
 }
-bool supports(Optimizer, SolverImpl) { return true; }  // every optimizer has both versions
+bool supports(Optimizer o, SolverImpl impl) {
+  for (const OptimizerInfo& r : optimizer_table())
+    if (r.id == o) return impl == SolverImpl::warp_per_candidate ? r.cuda_warp : r.cuda_thread;
+  return false;
+}
+Error not_on_cuda(Optimizer o, SolverImpl impl) {
+  return Error("optimizer '" + optimizer_name(o) + "' is not implemented on the CUDA backend (" + solver_impl_name(impl) + ")");
+}
 SolverImpl default_impl(const SolverOptions& o, long long candidates) {
   bool warp = false;
   switch (o.optimizer) {
     case Optimizer::Mppi: warp = o.mppi.samples >= 32 || candidates <= 4096; break;
+    case Optimizer::Cem: warp = o.cem.samples >= 32 || candidates <= 4096; break;  // MPPI's rule, not measured for CEM
     case Optimizer::BoxDdp: warp = candidates <= 4096; break;
     case Optimizer::Ilqr: warp = candidates <= 1024; break;
   }
-  return warp ? SolverImpl::warp_per_candidate : SolverImpl::thread_per_candidate;
+  const SolverImpl want = warp ? SolverImpl::warp_per_candidate : SolverImpl::thread_per_candidate;
+  if (supports(o.optimizer, want)) return want;
+  const SolverImpl other = warp ? SolverImpl::thread_per_candidate : SolverImpl::warp_per_candidate;
+  return supports(o.optimizer, other) ? other : want;  // neither: launch_solve names the optimizer
 }
 
 dev::Options make_device_options(const SolverOptions& so, int nx, int nu, int horizon) {
-  validate(so, nx, nu);
+  validate(so, nx, nu, horizon);  // the one definition of valid options (host/core/options.cpp)
   MISO_CHECK(nx <= dev::kMaxDim && nu <= dev::kMaxDim, "CUDA solve: task sizes above ", dev::kMaxDim, " are not supported");
   dev::Options o{};
   o.optimizer = static_cast<int>(so.optimizer);
   const auto& b = so.boxddp;
   o.boxddp = {b.iterations, b.max_linesearch_iter, b.not_improved_lim, b.pnqp_iter, b.linesearch_decay, b.eps, b.best_cost_eps};
   const auto& m = so.mppi;
-  MISO_CHECK(static_cast<std::uint64_t>(m.samples) * horizon * nu <= 0xFFFFFFFFull,
-             "mppi samples too large for the noise counter (", m.samples, ")");
   o.mppi.updates = m.updates;
   o.mppi.samples = m.samples;
   for (int j = 0; j < nu; ++j) {
-    o.mppi.sigma[j] = m.noise_sigma.empty() ? 0.031622776601683791 : m.noise_sigma[j];  // host::kMppiDefaultSigma
+    o.mppi.sigma[j] = m.noise_sigma.empty() ? contract::kMppiDefaultSigma : m.noise_sigma[j];
     o.mppi.inv_var[j] = o.mppi.sigma[j] > 0 ? 1.0 / (o.mppi.sigma[j] * o.mppi.sigma[j]) : 0.0;
   }
   o.mppi.lambda = m.lambda;
   o.mppi.seed = m.seed;
   const auto& il = so.ilqr;
-  MISO_CHECK(il.state_trust_region.empty() || static_cast<int>(il.state_trust_region.size()) == nx,
-             "ilqr state_trust_region needs ", nx, " entries (or none), got ", il.state_trust_region.size());
-  MISO_CHECK(il.input_trust_region.empty() || static_cast<int>(il.input_trust_region.size()) == nu,
-             "ilqr input_trust_region needs ", nu, " entries (or none), got ", il.input_trust_region.size());
   o.ilqr.iterations = il.iterations;
   for (int i = 0; i < nx; ++i) o.ilqr.q_tr[i] = il.state_trust_region.empty() ? 1.0 : il.state_trust_region[i];
   for (int j = 0; j < nu; ++j) o.ilqr.r_tr[j] = il.input_trust_region.empty() ? 1.0 : il.input_trust_region[j];
+  const auto& c = so.cem;
+  o.cem.iterations = c.iterations;
+  o.cem.samples = c.samples;
+  o.cem.n_elite = contract::cem_elite_count(c.elite_fraction, c.samples);
+  o.cem.momentum = c.momentum;
+  for (int j = 0; j < nu; ++j) o.cem.std0[j] = c.init_std.empty() ? contract::kCemDefaultStd : c.init_std[j];
+  o.cem.seed = c.seed;
   o.wall_ns = so.wall_ms > 0 ? static_cast<std::uint64_t>(so.wall_ms * 1e6) : 0;
   return o;
 }
@@ -180,7 +193,9 @@ SolveResult<S> solve(const ProblemBatch<S>& pb, const S* candidates, int K, cons
   const dev::Options o = make_device_options(options, sh.nx, sh.nu, sh.horizon);
   const int B = pb.B, H = sh.horizon, NX = sh.nx, NU = sh.nu;
   const size_t n = static_cast<size_t>(B) * K;
-  const int samples = options.optimizer == Optimizer::Mppi ? options.mppi.samples : 0;
+  const int samples = options.optimizer == Optimizer::Mppi  ? options.mppi.samples
+                      : options.optimizer == Optimizer::Cem ? options.cem.samples
+                                                            : 0;  // the sample-score scratch (SolveView::mppi_total)
   std::vector<std::uint32_t> ids = pb.ids;
   if (ids.empty())
     for (int b = 0; b < B; ++b) ids.push_back(static_cast<std::uint32_t>(b));

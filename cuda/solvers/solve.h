@@ -11,20 +11,25 @@
 #include <string>
 
 #include "cuda/solvers/device_options.h"
+#include "miso/error.hpp"
 #include "miso/solve.hpp"
 
 namespace miso::cuda {
 
 //! Kernel versions (STYLE.md §2). thread_per_candidate: every solver, one thread owns a
-//! candidate. warp_per_candidate (every solver): one warp per candidate; MPPI's lanes split the
-//! samples, iLQR's and box-DDP's lanes split the horizon (linearization) and the matrix elements
+//! candidate. warp_per_candidate (every solver): one warp per candidate; MPPI's and CEM's lanes split
+//! the samples, iLQR's and box-DDP's lanes split the horizon (linearization) and the matrix elements
 //! of the backward recursion.
 enum class SolverImpl { thread_per_candidate, warp_per_candidate };
 const char* solver_impl_name(SolverImpl impl);
+//! Whether the optimizer table (miso/options.hpp: cuda_thread, cuda_warp) lists o in version impl.
 bool supports(Optimizer o, SolverImpl impl);
+//! The error for a pair the CUDA backend does not implement: "optimizer 'x' is not implemented on
+//! the CUDA backend (warp_per_candidate)".
+Error not_on_cuda(Optimizer o, SolverImpl impl);
 //! The shipped default: warp_per_candidate while the launch does not fill the GPU, else
 //! thread_per_candidate: MPPI with >= 32 samples or <= 4096 candidates, box-DDP with <= 4096,
-//! iLQR with <= 1024. (H100, bench/results/cuda_2026-12-14_h100_kscaling.*, online presets, thread
+//! iLQR with <= 1024, CEM as MPPI (not measured). (H100, bench/results/cuda_2026-12-14_h100_kscaling.*, online presets, thread
 //! / warp: box-DDP cart-pole B=64 x K=32 175 / 129 us, B=64 x K=128 184 / 412 us; iLQR driving
 //! B=1024 x K=1 495 / 367 us, B=64 x K=32 453 / 634 us; MPPI reacher, 3 samples, B=1024 x K=32
 //! 272 us / 1.57 ms, B=1 x K=32 177 / 98 us.)
@@ -45,7 +50,7 @@ struct SolveView {
   int* iterations = nullptr;          //!< (B, K) out
   std::uint8_t* diverged = nullptr;   //!< (B, K) out
   int* selected = nullptr;            //!< (B) out: Λ's choice, -1 if no candidate is finite
-  double* mppi_total = nullptr;       //!< (B, K, samples) MPPI scratch (unused by other solvers)
+  double* mppi_total = nullptr;       //!< (B, K, samples) MPPI / CEM sample scores (unused by other solvers)
 };
 
 //! Selection Λ as the device sees it (Custom is CPU-only).

@@ -1,17 +1,21 @@
 // Kernels and launcher of the CUDA solve for one task (included by solve_<task>.cu, which
 // instantiate it): the device counterpart of miso/solvers/solve_task.hpp (the reference): initial
 // rollouts, Λ (argmin of J or J + β·violation, ties to the lowest index, non-finite never chosen),
-// refinement by box-DDP / MPPI / iLQR, divergence fallback. nvcc only.
+// refinement by box-DDP / MPPI / iLQR / CEM, divergence fallback. A new optimizer adds its cases to
+// refine_thread_kernel and launch_refine below (an optimizer missing here fails loudly). nvcc only.
 #pragma once
 
 #include <cuda_runtime.h>
 
 #include "cuda/common/check.h"
 #include "cuda/solvers/boxddp.cuh"
+#include "cuda/solvers/cem.cuh"
 #include "cuda/solvers/ilqr.cuh"
 #include "cuda/solvers/mppi.cuh"
 #include "cuda/solvers/solve.h"
+#include "kernels/solvers/selection.hpp"
 #include "kernels/tasks/violation.hpp"
+#include "miso/error.hpp"
 #include "miso/options.hpp"
 
 namespace miso::cuda {
@@ -54,12 +58,13 @@ __global__ void select_kernel(typename Task::Params p, SolveView<S> v, DeviceSel
   for (int k = 0; k < v.K; ++k) {
     const long long i = static_cast<long long>(b) * v.K + k;
     const double c = static_cast<double>(v.cost[i]);
-    if (!km::isfinite(c)) continue;
-    double s = c;
-    if (sel.cost_plus_violation)  // the CPU's definition (kernels/tasks/violation.hpp)
-      s = c + sel.beta * selection_violation<Task, S>(p, v.u + i * H * NU, v.x + i * (H + 1) * NX,
-                                                      v.ref + static_cast<long long>(b) * (H + 1) * NX);
-    if (km::isfinite(s) && (best < 0 || s < best_score)) { best = k; best_score = s; }
+    if (!contract::selection_eligible(c)) continue;
+    const double violation = sel.cost_plus_violation  // the CPU's definition (kernels/tasks/violation.hpp)
+                                 ? selection_violation<Task, S>(p, v.u + i * H * NU, v.x + i * (H + 1) * NX,
+                                                                v.ref + static_cast<long long>(b) * (H + 1) * NX)
+                                 : 0.0;
+    contract::selection_step(k, contract::selection_score(c, sel.cost_plus_violation != 0, sel.beta, violation), &best,
+                             &best_score);
   }
   v.selected[b] = best;
 }
@@ -115,13 +120,18 @@ __global__ void refine_thread_kernel(typename Task::Params p, SolveView<S> v, de
       iters = dev::mppi_solve<Task, S>(p, o.mppi, dl, v.ids[b], static_cast<uint32_t>(k), x0, ref, u, x, &J,
                                        v.mppi_total + i * o.mppi.samples);
       break;
+    case Optimizer::Cem:
+      iters = dev::cem_solve<Task, S>(p, o.cem, dl, v.ids[b], static_cast<uint32_t>(k), x0, ref, u, x, &J,
+                                      v.mppi_total + i * o.cem.samples);
+      break;
+    default: J = S(__longlong_as_double(0x7ff8000000000000LL)); break;  // unreachable: the launcher checked; NaN drops it
   }
   store_refined<Task, S>(v, i, u, x, J, iters);
 }
 
-//! Warp -> one candidate (warp_per_candidate, MPPI): lanes split the samples; lane 0 stores.
+//! Warp -> one candidate (warp_per_candidate, MPPI or CEM by `cem`): lanes split the samples; lane 0 stores.
 template <class Task, class S>
-__global__ void refine_mppi_warp_kernel(typename Task::Params p, SolveView<S> v, dev::Options o, int single) {
+__global__ void refine_sampling_warp_kernel(typename Task::Params p, SolveView<S> v, dev::Options o, int single, int cem) {
   constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
   const long long item = (static_cast<long long>(blockIdx.x) * blockDim.x + threadIdx.x) / 32;
   const int lane = threadIdx.x % 32;
@@ -136,8 +146,11 @@ __global__ void refine_mppi_warp_kernel(typename Task::Params p, SolveView<S> v,
   S u[H * NU], x[(H + 1) * NX], J = S(0);
   for (int j = 0; j < H * NU; ++j) u[j] = v.candidates[i * H * NU + j];
   const dev::Deadline dl = dev::Deadline::after_ns(o.wall_ns);
-  const int iters = dev::mppi_solve_warp<Task, S>(p, o.mppi, dl, v.ids[b], static_cast<uint32_t>(k), x0, ref, u, x, &J,
-                                                  v.mppi_total + i * o.mppi.samples, lane);
+  const int iters =
+      cem ? dev::cem_solve_warp<Task, S>(p, o.cem, dl, v.ids[b], static_cast<uint32_t>(k), x0, ref, u, x, &J,
+                                         v.mppi_total + i * o.cem.samples, lane)
+          : dev::mppi_solve_warp<Task, S>(p, o.mppi, dl, v.ids[b], static_cast<uint32_t>(k), x0, ref, u, x, &J,
+                                          v.mppi_total + i * o.mppi.samples, lane);
   if (lane == 0) store_refined<Task, S>(v, i, u, x, J, iters);
 }
 
@@ -189,6 +202,51 @@ inline unsigned blocks_for(long long n, int per_block) { return static_cast<unsi
 
 }  // namespace kern
 
+//! Enqueues the refinement of `items` candidates by optimizer opt in version impl (enqueue = false:
+//! only answers); false when this switch has no kernel for the pair (the caller throws).
+template <class Task, class S>
+bool launch_refine(const typename Task::Params& p, const SolveView<S>& v, const dev::Options& o, Optimizer opt,
+                   SolverImpl impl, int single, long long items, cudaStream_t stream, bool enqueue) {
+  using namespace kern;
+  if (impl == SolverImpl::thread_per_candidate) {
+    switch (opt) {
+      case Optimizer::BoxDdp: case Optimizer::Mppi: case Optimizer::Ilqr: case Optimizer::Cem:
+        if (!enqueue) return true;
+        refine_thread_kernel<Task, S><<<blocks_for(items, kBlock), kBlock, 0, stream>>>(p, v, o, single);
+        MISO_CUDA_CHECK_LAUNCH("refine_thread_kernel");
+        return true;
+    }
+    return false;
+  }
+  if (impl != SolverImpl::warp_per_candidate) return false;
+  switch (opt) {
+    case Optimizer::Ilqr: {
+      if (!enqueue) return true;
+      constexpr size_t smem = dev::IlqrWarpSmem<Task, S>::bytes;
+      MISO_CHECK(smem <= 48 * 1024, "CUDA iLQR warp_per_candidate: the task needs ", smem, " bytes of shared memory per warp");
+      if (items > 0) refine_ilqr_warp_kernel<Task, S><<<static_cast<unsigned>(items), 32, smem, stream>>>(p, v, o, single);
+      MISO_CUDA_CHECK_LAUNCH("refine_ilqr_warp_kernel");
+      return true;
+    }
+    case Optimizer::BoxDdp: {
+      if (!enqueue) return true;
+      constexpr size_t smem = dev::BoxDdpWarpSmem<Task, S>::bytes;
+      MISO_CHECK(smem <= 48 * 1024, "CUDA box-DDP warp_per_candidate: the task needs ", smem, " bytes of shared memory per warp");
+      if (items > 0) refine_boxddp_warp_kernel<Task, S><<<static_cast<unsigned>(items), 32, smem, stream>>>(p, v, o, single);
+      MISO_CUDA_CHECK_LAUNCH("refine_boxddp_warp_kernel");
+      return true;
+    }
+    case Optimizer::Mppi:
+    case Optimizer::Cem:
+      if (!enqueue) return true;
+      refine_sampling_warp_kernel<Task, S><<<blocks_for(items * 32, kBlock), kBlock, 0, stream>>>(
+          p, v, o, single, opt == Optimizer::Cem ? 1 : 0);
+      MISO_CUDA_CHECK_LAUNCH("refine_sampling_warp_kernel");
+      return true;
+  }
+  return false;
+}
+
 //! launch_solve for one task: see solve.h.
 template <class Task, class S>
 void launch_solve_task(const SolveView<S>& v, const dev::Options& o, Mode mode, DeviceSelection sel, SolverImpl impl,
@@ -197,8 +255,10 @@ void launch_solve_task(const SolveView<S>& v, const dev::Options& o, Mode mode, 
   const typename Task::Params p{};
   const long long n = static_cast<long long>(v.B) * v.K;
   const int single = mode == Mode::Single ? 1 : 0;
-  MISO_CHECK(supports(static_cast<Optimizer>(o.optimizer), impl), "CUDA solve: ", solver_impl_name(impl),
-             " is not implemented for ", optimizer_name(static_cast<Optimizer>(o.optimizer)));
+  const Optimizer opt = static_cast<Optimizer>(o.optimizer);
+  // The table's claim (supports) and this file's kernels must both have the pair, before anything is enqueued.
+  if (!supports(opt, impl) || !launch_refine<Task, S>(p, v, o, opt, impl, single, 0, stream, false))
+    throw not_on_cuda(opt, impl);
   initial_rollout_kernel<Task, S><<<blocks_for(n, kBlock), kBlock, 0, stream>>>(p, v);
   MISO_CUDA_CHECK_LAUNCH("initial_rollout_kernel");
   if (single) {
@@ -206,23 +266,7 @@ void launch_solve_task(const SolveView<S>& v, const dev::Options& o, Mode mode, 
     MISO_CUDA_CHECK_LAUNCH("select_kernel");
   }
   const long long items = single ? v.B : n;
-  if (impl == SolverImpl::warp_per_candidate && static_cast<Optimizer>(o.optimizer) == Optimizer::Ilqr) {
-    constexpr size_t smem = dev::IlqrWarpSmem<Task, S>::bytes;
-    MISO_CHECK(smem <= 48 * 1024, "CUDA iLQR warp_per_candidate: the task needs ", smem, " bytes of shared memory per warp");
-    if (items > 0) refine_ilqr_warp_kernel<Task, S><<<static_cast<unsigned>(items), 32, smem, stream>>>(p, v, o, single);
-    MISO_CUDA_CHECK_LAUNCH("refine_ilqr_warp_kernel");
-  } else if (impl == SolverImpl::warp_per_candidate && static_cast<Optimizer>(o.optimizer) == Optimizer::BoxDdp) {
-    constexpr size_t smem = dev::BoxDdpWarpSmem<Task, S>::bytes;
-    MISO_CHECK(smem <= 48 * 1024, "CUDA box-DDP warp_per_candidate: the task needs ", smem, " bytes of shared memory per warp");
-    if (items > 0) refine_boxddp_warp_kernel<Task, S><<<static_cast<unsigned>(items), 32, smem, stream>>>(p, v, o, single);
-    MISO_CUDA_CHECK_LAUNCH("refine_boxddp_warp_kernel");
-  } else if (impl == SolverImpl::warp_per_candidate) {
-    refine_mppi_warp_kernel<Task, S><<<blocks_for(items * 32, kBlock), kBlock, 0, stream>>>(p, v, o, single);
-    MISO_CUDA_CHECK_LAUNCH("refine_mppi_warp_kernel");
-  } else {
-    refine_thread_kernel<Task, S><<<blocks_for(items, kBlock), kBlock, 0, stream>>>(p, v, o, single);
-    MISO_CUDA_CHECK_LAUNCH("refine_thread_kernel");
-  }
+  launch_refine<Task, S>(p, v, o, opt, impl, single, items, stream, true);
   if (!single) {
     select_kernel<Task, S><<<blocks_for(v.B, kBlock), kBlock, 0, stream>>>(p, v, sel);
     MISO_CUDA_CHECK_LAUNCH("select_kernel");

@@ -15,3 +15,6 @@ miso_add_test(cuda_loss_test ${CMAKE_CURRENT_LIST_DIR}/loss_test.cpp)
 target_link_libraries(cuda_loss_test PRIVATE miso_cuda_train)
 miso_add_test(cuda_train_test ${CMAKE_CURRENT_LIST_DIR}/train_test.cpp)
 target_link_libraries(cuda_train_test PRIVATE miso_cuda_train)
+# CEM on the GPU (cuda/solvers/cem.cuh) against the CPU reference; the dispatch's loud errors (no GPU needed).
+miso_add_test(cuda_cem_test ${CMAKE_CURRENT_LIST_DIR}/cem_test.cpp)
+target_link_libraries(cuda_cem_test PRIVATE miso_cuda)

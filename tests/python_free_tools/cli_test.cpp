@@ -41,6 +41,31 @@ bool exists(const std::string& p) {
 
 void write(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
 
+// The optimizer table's fourth row through `miso solve`: CEM's flags, its errors naming the flag,
+// the optimizers listed in --help and in the unknown-optimizer error.
+TEST(Cli, SolveWithCem) {
+  ASSERT_EQ(run("sample-problems --task reacher --count 2 --seed 3 --out " + tmp("cem_p.json")), 0);
+  const std::string solve = "solve --task reacher --problems " + tmp("cem_p.json") + " --out " + tmp("cem_o.json") +
+                            " --optimizer cem --mode multiple";
+  ASSERT_EQ(run(solve + " --iters 3 --samples 12 --elite-fraction 0.25 --momentum 0.3 --init-std 0.2,0.2 --seed 9"), 0);
+  std::ifstream in(tmp("cem_o.json"));
+  const auto o = nlohmann::json::parse(in);
+  ASSERT_EQ(o["problems"].size(), 2u);
+  EXPECT_EQ(o["problems"][0]["iterations"], 3);
+  EXPECT_EQ(o["problems"][0]["controls"].size(), 10u);
+  std::string text;
+  EXPECT_EQ(run(solve + " --momentum 1.5", &text), 2);
+  EXPECT_NE(text.find("--momentum: cem momentum must be in [0, 1]"), std::string::npos) << text;
+  EXPECT_EQ(run(solve + " --elite-fraction 0", &text), 2);
+  EXPECT_NE(text.find("--elite-fraction: cem elite_fraction"), std::string::npos) << text;
+  EXPECT_EQ(run(solve + " --init-std 0.1", &text), 2);
+  EXPECT_NE(text.find("--init-std: cem init_std needs one value per control dimension (2)"), std::string::npos) << text;
+  EXPECT_NE(run("solve --task reacher --problems " + tmp("cem_p.json") + " --out " + tmp("cem_o.json") + " --optimizer sqp", &text), 0);
+  EXPECT_NE(text.find("box-ddp, mppi, ilqr, cem"), std::string::npos) << text;
+  EXPECT_EQ(run("solve --help", &text), 0);
+  EXPECT_NE(text.find("cross-entropy method"), std::string::npos) << text;
+}
+
 TEST(Cli, SampleSolveRolloutDatagenEval) {
   ASSERT_EQ(run("sample-problems --task driving --count 3 --seed 5 --out " + tmp("p.json")), 0);
   ASSERT_EQ(run("solve --task driving --problems " + tmp("p.json") + " --out " + tmp("o.json") + " --mode multiple --iters 3"), 0);
@@ -83,7 +108,7 @@ TEST(Cli, BadInputExitsNonZeroNamingTheField) {
   EXPECT_NE(run("solve --task cartpole --problems " + tmp("ok.json") + " --out " + tmp("never.json") + " --optimizer sqp", &text), 0);
   EXPECT_NE(text.find("unknown optimizer 'sqp'"), std::string::npos) << text;
   EXPECT_NE(run("solve --task cartpole --problems " + tmp("ok.json") + " --out " + tmp("never.json") + " --iters 0", &text), 0);
-  EXPECT_NE(text.find("--iters must be >= 1"), std::string::npos) << text;
+  EXPECT_NE(text.find("--iters: box-ddp iterations must be >= 1"), std::string::npos) << text;
   EXPECT_NE(run("solve --task driving --problems " + tmp("ok.json") + " --out " + tmp("never.json"), &text), 0);
   EXPECT_NE(text.find("does not match the file's task"), std::string::npos) << text;
   EXPECT_NE(run("datagen --task cartpole --seed-range 5:5 --out " + tmp("never.safetensors"), &text), 0);

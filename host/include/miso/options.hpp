@@ -1,5 +1,8 @@
-// Optimizer options. Defaults are the paper's online settings (spec/reference.md §7, spec/port.md
-// "Budgets"); miso::online_preset / oracle_preset give the named presets per task.
+// Optimizer options and the optimizer table. Defaults are the paper's online settings
+// (spec/reference.md §7, spec/port.md "Budgets"); miso::online_preset / oracle_preset give the named
+// presets per task. The table (optimizer_table(), host/core/options.cpp) is the one list of
+// optimizers: names, --help lines, budgets, validation and which backends implement each; the CLI,
+// datagen, the CPU dispatch (miso/solvers/solve_task.hpp) and the CUDA dispatch read it.
 #pragma once
 
 #include <cstdint>
@@ -8,7 +11,7 @@
 
 namespace miso {
 
-enum class Optimizer { BoxDdp, Mppi, Ilqr };
+enum class Optimizer { BoxDdp, Mppi, Ilqr, Cem };
 enum class Mode { Single, Multiple };
 
 //! First-order box-DDP (mpc.pytorch as vendored by the paper, §7.1).
@@ -31,6 +34,17 @@ struct MppiOptions {
   std::uint64_t seed = 0;           //!< Philox key; the counter also holds problem id, candidate, update
 };
 
+//! Cross-entropy method (the standard CEM for MPC, as mbrl-lib's CEMOptimizer and pytorch-cem; the
+//! algorithm is documented in miso/solvers/cem.hpp). Not one of the paper's optimizers.
+struct CemOptions {
+  int iterations = 2;               //!< sampling rounds per solve
+  int samples = 8;                  //!< sequences drawn per iteration
+  double elite_fraction = 0.1;      //!< elites = max(1, ceil(elite_fraction * samples)); in (0, 1]
+  double momentum = 0.1;            //!< mean <- m * mean + (1 - m) * elite mean (same for std); in [0, 1]
+  std::vector<double> init_std;     //!< per-control initial std; empty: MPPI's default sigma (sqrt(1e-3))
+  std::uint64_t seed = 0;           //!< Philox key; the counter also holds problem id, candidate, iteration
+};
+
 //! iLQR with trust region (nuPlan's ILQRSolver in MISO's run_ilqr loop, §7.3).
 struct IlqrOptions {
   int iterations = 2;                       //!< full iterations (no convergence early exit)
@@ -45,11 +59,35 @@ struct SolverOptions {
   BoxDdpOptions boxddp;
   MppiOptions mppi;
   IlqrOptions ilqr;
+  CemOptions cem;
   double wall_ms = 0;
 };
 
-Optimizer parse_optimizer(const std::string& name);  //!< "box-ddp" | "mppi" | "ilqr"; throws otherwise
-std::string optimizer_name(Optimizer o);
+//! One row of the optimizer table: all that the CLI, the options, datagen and the backends' dispatch
+//! know about an optimizer besides its algorithm.
+struct OptimizerInfo {
+  Optimizer id;
+  const char* name;          //!< CLI and file name ("box-ddp")
+  const char* description;   //!< one line for --help
+  void (*online)(SolverOptions&);  //!< sets this optimizer's online budget
+  void (*oracle)(SolverOptions&);  //!< sets its oracle budget
+  //! Throws miso::Error naming the first invalid field of this optimizer's options (horizon <= 0:
+  //! the horizon-dependent checks are skipped).
+  void (*validate)(const SolverOptions&, int nx, int nu, int horizon);
+  bool cpu;                  //!< implemented by the CPU backend (miso/solvers/solve_task.hpp)
+  bool cuda_thread;          //!< implemented by the CUDA backend as cuda::SolverImpl::thread_per_candidate
+  bool cuda_warp;            //!< ... and as cuda::SolverImpl::warp_per_candidate
+};
+
+//! Every optimizer, in enum order.
+const std::vector<OptimizerInfo>& optimizer_table();
+//! The row of o; throws miso::Error for a value that has none.
+const OptimizerInfo& optimizer_info(Optimizer o);
+//! The table's names joined by sep ("box-ddp, mppi, ilqr, cem").
+std::string optimizer_names(const std::string& sep = ", ");
+
+Optimizer parse_optimizer(const std::string& name);  //!< a name of the table; throws listing them otherwise
+std::string optimizer_name(Optimizer o);             //!< the table's name ("optimizer #n" outside it)
 Mode parse_mode(const std::string& name);            //!< "single" | "multiple"
 std::string mode_name(Mode m);
 
@@ -58,9 +96,17 @@ std::string mode_name(Mode m);
 Optimizer default_optimizer(const std::string& task);
 //! The online (data-generation / deployment) budget of optimizer o, for the given task.
 SolverOptions online_preset(const std::string& task, Optimizer o);
-//! The oracle budget (box-DDP 10 iterations x 3 trials, MPPI 50 samples, iLQR 20 iterations).
+//! The oracle budget (box-DDP 10 iterations x 3 trials, MPPI 50 samples, iLQR 20 iterations, CEM 5 x 50).
 SolverOptions oracle_preset(const std::string& task, Optimizer o);
-//! Throws miso::Error naming the first invalid field (nx, nu: the task's state and control sizes).
-void validate(const SolverOptions& o, int nx, int nu);
+//! Throws miso::Error naming the first invalid field of any optimizer's options and of wall_ms
+//! (nx, nu, horizon: the task's state size, control size and horizon; horizon <= 0 skips the checks
+//! that need it, the sample counts against the 32-bit noise counter).
+void validate(const SolverOptions& o, int nx, int nu, int horizon = 0);
+//! Per-optimizer validation, as the solvers call it on the options they are given (the table's
+//! validate functions call these).
+void validate(const BoxDdpOptions& o);
+void validate(const MppiOptions& o, int nu, int horizon);
+void validate(const IlqrOptions& o, int nx, int nu);
+void validate(const CemOptions& o, int nu, int horizon);
 
 }  // namespace miso

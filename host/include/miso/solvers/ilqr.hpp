@@ -25,11 +25,9 @@ template <class S, int R, int C>
 using RowMajorMat = Eigen::Matrix<S, R, C, (C == 1 && R != 1) ? Eigen::ColMajor : Eigen::RowMajor>;
 
 //! The diagonal of a trust-region weight matrix: the given entries, or all ones where empty
-//! (nuPlan's ilqr_tracker.yaml). Throws miso::Error on a wrong length.
+//! (nuPlan's ilqr_tracker.yaml). The length was checked by miso::validate(IlqrOptions).
 template <class S, int N>
-Eigen::Matrix<S, N, 1> trust_region_diagonal(const std::vector<double>& w, const char* name) {
-  MISO_CHECK(w.empty() || static_cast<int>(w.size()) == N, "ilqr ", name, " needs ", N, " entries (or none), got ",
-             w.size());
+Eigen::Matrix<S, N, 1> trust_region_diagonal(const std::vector<double>& w) {
   Eigen::Matrix<S, N, 1> d;
   for (int i = 0; i < N; ++i) d(i) = w.empty() ? S(1) : S(w[i]);
   return d;
@@ -67,8 +65,13 @@ int ilqr_solve(const typename Task::Params& p, const miso::IlqrOptions& opt, con
   using ilqr_detail::RowMajorMat;
 
   MISO_CHECK(x0 && ref && u && x && cost, "ilqr_solve: null pointer argument");
-  const VecX q_tr = ilqr_detail::trust_region_diagonal<S, NX>(opt.state_trust_region, "state_trust_region");
-  const VecU r_tr = ilqr_detail::trust_region_diagonal<S, NU>(opt.input_trust_region, "input_trust_region");
+  {
+    miso::IlqrOptions checked = opt;  // the trust regions as miso::validate checks them; this solver runs
+    checked.iterations = std::max(1, opt.iterations);  // max(1, iterations), so 0 is accepted here
+    miso::validate(checked, NX, NU);
+  }
+  const VecX q_tr = ilqr_detail::trust_region_diagonal<S, NX>(opt.state_trust_region);
+  const VecU r_tr = ilqr_detail::trust_region_diagonal<S, NU>(opt.input_trust_region);
   const MatXX Q_tr = q_tr.asDiagonal();
   const MatUU R_tr = r_tr.asDiagonal();
 

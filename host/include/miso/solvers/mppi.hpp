@@ -1,7 +1,7 @@
 // MPPI for one candidate on the CPU: pytorch_mppi's update as the paper vendors it (spec/reference.md
 // §7.2), header-only over the task concept (kernels/tasks/task_concept.hpp). This is the reference
-// the CUDA MPPI is tested against: both must draw the noise with mppi_standard_normal below (the
-// same Philox index mapping) and sum the sample costs and weights in double.
+// the CUDA MPPI is tested against: both draw the noise with kernels/solvers/noise.hpp (the same
+// Philox index mapping and clamp) and sum the sample costs and weights in double.
 #pragma once
 
 #include <cstdint>
@@ -10,28 +10,20 @@
 #include "miso/solvers/common.hpp"
 #include "kernels/common/math.hpp"
 #include "kernels/common/philox.hpp"
+#include "kernels/solvers/noise.hpp"
 #include "miso/error.hpp"
 #include "miso/options.hpp"
 
 namespace miso::host {
 
-//! Noise std used when MppiOptions::noise_sigma is empty: the reference's Σ = 1e-3·I.
-inline constexpr double kMppiDefaultSigma = 0.031622776601683791;  // sqrt(1e-3)
+//! Noise std used when MppiOptions::noise_sigma is empty: the reference's Σ = 1e-3·I
+//! (kernels/solvers/noise.hpp, which the GPU reads too).
+inline constexpr double kMppiDefaultSigma = ::miso::contract::kMppiDefaultSigma;
 
 //! The standard normal behind ε of candidate (problem_id, candidate) at MPPI update `update`,
-//! sample k, time t, control dimension j. The mapping, which a GPU MPPI must reproduce:
-//!   philox_normal(seed = opt.seed, a = problem_id, b = candidate, c = update, n = (k·H + t)·NU + j),
-//! i.e. Philox4x32-10 with key (seed low word, seed high word) and counter (n >> 1, problem_id,
-//! candidate, update); even n take the first Box-Muller output, odd n the second. A draw depends on
-//! these indices only, never on the batch layout, the thread or the sample count (the first K
-//! samples of a run with more samples are the K samples of a run with K).
-template <class Task>
-inline double mppi_standard_normal(std::uint64_t seed, std::uint32_t problem_id, std::uint32_t candidate,
-                                   std::uint32_t update, int k, int t, int j) {
-  const std::uint32_t n = (static_cast<std::uint32_t>(k) * Task::H + static_cast<std::uint32_t>(t)) * Task::NU +
-                          static_cast<std::uint32_t>(j);
-  return philox_normal(seed, problem_id, candidate, update, n);
-}
+//! sample k, time t, control dimension j: philox_normal(seed, problem_id, candidate, update,
+//! n = (k·H + t)·NU + j). The mapping is defined once, for both backends, in kernels/solvers/noise.hpp.
+using ::miso::contract::mppi_standard_normal;
 
 //! Per-control noise std σ_j (opt.noise_sigma, or kMppiDefaultSigma for every control when empty).
 template <class Task>
@@ -65,13 +57,7 @@ int mppi_solve(const typename Task::Params& p, const miso::MppiOptions& opt, con
                const S* x0 /*(NX)*/, const S* ref /*((H+1),NX)*/, S* u /*(H,NU)*/, S* x /*((H+1),NX)*/, S* cost) {
   constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
   const int K = opt.samples;
-  MISO_CHECK(opt.updates >= 1, "mppi updates must be >= 1 (got ", opt.updates, ")");
-  MISO_CHECK(K >= 1, "mppi samples must be >= 1 (got ", K, ")");
-  // n = (k·H + t)·NU + j must fit the 32-bit Philox counter word.
-  MISO_CHECK(static_cast<std::uint64_t>(K) * H * NU <= 0xFFFFFFFFull, "mppi samples too large for the noise counter (", K, ")");
-  MISO_CHECK(km::isfinite(opt.lambda) && opt.lambda > 0, "mppi lambda must be a positive finite number (got ", opt.lambda, ")");
-  MISO_CHECK(opt.noise_sigma.empty() || static_cast<int>(opt.noise_sigma.size()) == NU,
-             "mppi noise_sigma needs one value per control dimension (", NU, "), got ", opt.noise_sigma.size());
+  miso::validate(opt, NU, H);  // also: n = (k·H + t)·NU + j fits the 32-bit Philox counter word
 
   double sigma[NU], inv_var[NU];
   mppi_noise_sigma<Task>(opt, sigma);
@@ -97,8 +83,7 @@ int mppi_solve(const typename Task::Params& p, const miso::MppiOptions& opt, con
           const double z = mppi_standard_normal<Task>(opt.seed, ctx.problem_id, ctx.candidate,
                                                       static_cast<std::uint32_t>(it), k, t, j);
           const int i = t * NU + j;
-          // torch order: max(min(U + ε, u_max), u_min).
-          v[i] = km::max_s(km::min_s(S(u[i] + S(sigma[j] * z)), ub[j]), lb[j]);
+          v[i] = ::miso::contract::mppi_perturbed<S>(u[i], sigma[j], z, lb[j], ub[j]);  // torch order: max(min(U + ε, u_max), u_min)
           e[i] = v[i] - u[i];
         }
       S xs[(H + 1) * NX];

@@ -9,7 +9,9 @@
 #include <exception>
 #include <limits>
 
+#include "kernels/solvers/selection.hpp"
 #include "miso/solvers/boxddp.hpp"
+#include "miso/solvers/cem.hpp"
 #include "miso/solvers/common.hpp"
 #include "miso/solvers/ilqr.hpp"
 #include "miso/solvers/mppi.hpp"
@@ -19,7 +21,14 @@
 
 namespace miso::host {
 
-//! Runs the configured optimizer on one candidate (u in/out, x out); returns iterations.
+//! The CPU's error for an optimizer it does not implement (the table's `cpu` is false, or the switch
+//! below lacks its case).
+inline Error not_on_cpu(Optimizer o) {
+  return Error("optimizer '" + optimizer_name(o) + "' is not implemented on the CPU backend");
+}
+
+//! Runs the configured optimizer on one candidate (u in/out, x out); returns iterations. A new
+//! optimizer adds its row to the table (host/core/options.cpp) and its case here.
 template <class Task, class S>
 int run_optimizer(const typename Task::Params& p, const SolverOptions& o, const CandidateContext& ctx, const S* x0,
                   const S* ref, S* u, S* x, S* cost) {
@@ -27,18 +36,16 @@ int run_optimizer(const typename Task::Params& p, const SolverOptions& o, const 
     case Optimizer::BoxDdp: return boxddp_solve<Task, S>(p, o.boxddp, ctx, x0, ref, u, x, cost);
     case Optimizer::Mppi: return mppi_solve<Task, S>(p, o.mppi, ctx, x0, ref, u, x, cost);
     case Optimizer::Ilqr: return ilqr_solve<Task, S>(p, o.ilqr, ctx, x0, ref, u, x, cost);
+    case Optimizer::Cem: return cem_solve<Task, S>(p, o.cem, ctx, x0, ref, u, x, cost);
   }
-  throw Error("unknown optimizer");
+  throw not_on_cpu(o.optimizer);
 }
 
+//! Λ's score (kernels/solvers/selection.hpp), or the user's callable under Custom.
 template <class Task, class S>
 double selection_score(const Selection<S>& sel, const CandidateView<S>& c) {
-  switch (sel.kind) {
-    case Selection<S>::Kind::MinCost: return c.cost;
-    case Selection<S>::Kind::CostPlusViolation: return c.cost + sel.beta * c.violation;
-    case Selection<S>::Kind::Custom: return sel.score(c);
-  }
-  return c.cost;
+  if (sel.kind == Selection<S>::Kind::Custom) return sel.score(c);
+  return contract::selection_score(c.cost, sel.kind == Selection<S>::Kind::CostPlusViolation, sel.beta, c.violation);
 }
 
 //! Λ over candidates [b*K, b*K+K) of r; ties go to the lowest index; returns -1 if none is finite.
@@ -49,7 +56,7 @@ int select_candidate(const typename Task::Params& p, const Selection<S>& sel, co
   double best_score = std::numeric_limits<double>::infinity();
   for (int k = 0; k < r.K; ++k) {
     const size_t i = static_cast<size_t>(b) * r.K + k;
-    if (!std::isfinite(double(r.cost[i]))) continue;
+    if (!contract::selection_eligible(double(r.cost[i]))) continue;
     CandidateView<S> c;
     c.problem = b;
     c.candidate = k;
@@ -57,8 +64,7 @@ int select_candidate(const typename Task::Params& p, const Selection<S>& sel, co
     c.states = r.states.data() + i * (H + 1) * NX;
     c.cost = r.cost[i];
     if (sel.kind != Selection<S>::Kind::MinCost) c.violation = selection_violation<Task, S>(p, c.controls, c.states, ref);
-    const double s = selection_score<Task, S>(sel, c);
-    if (std::isfinite(s) && (best < 0 || s < best_score)) { best = k; best_score = s; }
+    contract::selection_step(k, selection_score<Task, S>(sel, c), &best, &best_score);
   }
   return best;
 }
@@ -80,6 +86,7 @@ SolveResult<S> solve_task(const typename Task::Params& p, const ProblemBatch<S>&
   r.diverged.assign(n, 0);
   r.selected.assign(B, -1);
   const S inf = std::numeric_limits<S>::infinity();
+  if (!optimizer_info(o.optimizer).cpu) throw not_on_cpu(o.optimizer);
 
   // Initial rollouts: the candidates' own cost J, which single mode selects on and the fallback uses.
 #pragma omp parallel for schedule(static)

@@ -4,6 +4,7 @@ set(MISO_CUDA_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/batch/batch_ops.cu
   ${CMAKE_CURRENT_SOURCE_DIR}/nn/fused_forward.cu
   ${CMAKE_CURRENT_SOURCE_DIR}/nn/candidates.cu
+  ${CMAKE_CURRENT_SOURCE_DIR}/planner/device_step.cu
   ${CMAKE_CURRENT_SOURCE_DIR}/solvers/solve.cu
   ${CMAKE_CURRENT_SOURCE_DIR}/solvers/solve_toy.cu
   ${CMAKE_CURRENT_SOURCE_DIR}/solvers/solve_cartpole.cu

@@ -8,6 +8,7 @@
 #include "miso/tool.hpp"
 
 #if defined(MISO_HAS_CUDA)
+#include "cuda/planner/device_step.h"
 #include "cuda/solvers/solve.h"
 #endif
 
@@ -24,6 +25,7 @@ int run_tool(int argc, char** argv) {
   using namespace miso::tools;
 #if defined(MISO_HAS_CUDA)
   miso::cuda::register_backend();  // --backend cuda: plugs the GPU solvers into miso::solve
+  miso::cuda::register_planner_step();  // and the whole MISO step on the device into miso::Planner
 #endif
   CLI::App app{"miso: learning multiple initial solutions for trajectory optimization\ntasks: " + registered_task_list()};
   app.require_subcommand(1);

@@ -6,6 +6,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 
+#include "backend_cli.hpp"
 #include "command_registry.hpp"
 #include "host/io/safetensors.hpp"
 #include "miso/error.hpp"
@@ -14,12 +15,16 @@
 #include "miso/problem_file.hpp"
 #include "miso/task_registry.hpp"
 
+#if defined(MISO_HAS_CUDA)
+#include "cuda/planner/device_step.h"
+#endif
+
 namespace {
 
 using nlohmann::json;
 
 struct PredictFlags {
-  std::string model, problems, out;
+  std::string model, problems, out, backend = "cpu";
 };
 
 std::function<int()> setup_predict(CLI::App& sub);
@@ -36,7 +41,9 @@ std::function<int()> setup_predict(CLI::App& sub) {
   sub.add_option("--model", f->model, "model file (safetensors)")->required();
   sub.add_option("--problems", f->problems, "problems JSON")->required();
   sub.add_option("--out", f->out, "output problems JSON with candidates (written atomically)")->required();
+  miso::tools::add_backend_flag(sub, f->backend);
   return [f]() {
+    const miso::Backend backend = miso::tools::checked_backend(f->backend);
     const miso::nn::Model model = miso::nn::load_model(f->model);  // weights finite, scalers fit the task
     // The problems are read as `miso solve` reads them: strict JSON, every field checked, numbers finite
     // and within float32 (1e308 became inf here and gave null candidates).
@@ -50,7 +57,14 @@ std::function<int()> setup_predict(CLI::App& sub) {
         ref(pf.problems.reference.begin(), pf.problems.reference.end()), wsu(pf.ws_controls.begin(), pf.ws_controls.end()),
         wsx(pf.ws_states.begin(), pf.ws_states.end());
     const auto t0 = std::chrono::steady_clock::now();
-    const std::vector<float> cand = miso::nn::predict_candidates(model, x0.data(), ref.data(), wsu.data(), wsx.data(), B);
+    std::vector<float> cand;
+    if (backend == miso::Backend::Cpu) {
+      cand = miso::nn::predict_candidates(model, x0.data(), ref.data(), wsu.data(), wsx.data(), B);
+    } else {
+#if defined(MISO_HAS_CUDA)  // checked_backend refuses cuda elsewhere
+      cand = miso::cuda::predict_on_device(model, x0.data(), ref.data(), wsu.data(), wsx.data(), B);
+#endif
+    }
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     // Never a non-finite candidate in the output (JSON would hold null): the model's weights and scalers
     // and the problem's numbers are finite float32, so this problem overflows the network. Nothing is written.
@@ -77,8 +91,9 @@ std::function<int()> setup_predict(CLI::App& sub) {
     }
     const std::string text = out.dump(1) + "\n";
     miso::io::write_file_atomic(f->out, std::vector<uint8_t>(text.begin(), text.end()));
-    std::printf("predicted %d x %d candidates (%s, task %s) in %.2f ms; wrote %s\n", B, K,
-                model.kind == miso::nn::ModelKind::Ensemble ? "ensemble" : "transformer", model.task.c_str(), ms, f->out.c_str());
+    std::printf("predicted %d x %d candidates (%s, task %s, %s) in %.2f ms; wrote %s\n", B, K,
+                model.kind == miso::nn::ModelKind::Ensemble ? "ensemble" : "transformer", model.task.c_str(),
+                backend == miso::Backend::Cuda ? "GPU" : "CPU", ms, f->out.c_str());
     return 0;
   };
 }

@@ -18,3 +18,6 @@ target_link_libraries(cuda_train_test PRIVATE miso_cuda_train)
 # CEM on the GPU (cuda/solvers/cem.cuh) against the CPU reference; the dispatch's loud errors (no GPU needed).
 miso_add_test(cuda_cem_test ${CMAKE_CURRENT_LIST_DIR}/cem_test.cpp)
 target_link_libraries(cuda_cem_test PRIVATE miso_cuda)
+# The MISO step on the GPU (cuda/planner/device_step.cu) against the CPU planner.
+miso_add_test(cuda_planner_test ${CMAKE_CURRENT_LIST_DIR}/planner_cuda_test.cpp)
+target_link_libraries(cuda_planner_test PRIVATE miso_cuda)

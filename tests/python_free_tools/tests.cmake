@@ -47,6 +47,7 @@ set_tests_properties(cli_unknown_method_lists_initializers PROPERTIES
 # or the machine no GPU (on a GPU machine the same command runs and prints its result).
 foreach(cmd "eval --task cartpole --episodes 1 --steps 2" "rollout --task cartpole --episodes 1 --steps 2"
             "datagen --task cartpole --episodes 1 --steps 2 --out backend_cli_test.safetensors" "demo --episodes 1 --out-dir backend_cli_demo"
+            "predict --model ${CMAKE_SOURCE_DIR}/python_free_tools/models/cartpole/regression.safetensors --problems ${CMAKE_SOURCE_DIR}/tests/python_free_tools/data/cartpole_problems.json --out backend_cli_predicted.json"
             "solve --task cartpole --problems ${CMAKE_SOURCE_DIR}/tests/python_free_tools/data/cartpole_problems.json --out backend_cli_solved.json")
   string(REGEX MATCH "^[a-z]+" name "${cmd}")
   separate_arguments(args UNIX_COMMAND "${cmd}")

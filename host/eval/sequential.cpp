@@ -6,6 +6,7 @@
 #include <mutex>
 
 #include "host/eval/environment.hpp"
+#include "kernels/common/splitmix64.hpp"
 #include "miso/error.hpp"
 #include "miso/progress.hpp"
 #include "miso/solve.hpp"
@@ -28,10 +29,7 @@ void mean_and_se(const std::vector<double>& v, double* mean, double* se) {
 }
 
 std::uint32_t step_stream_id(std::uint64_t seed, int step) {
-  std::uint64_t z = seed * 0x100000001B3ull + static_cast<std::uint64_t>(step) + 0x9E3779B97F4A7C15ull;  // splitmix64
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return static_cast<std::uint32_t>(z ^ (z >> 31));
+  return static_cast<std::uint32_t>(splitmix64(seed * 0x100000001B3ull + static_cast<std::uint64_t>(step)));
 }
 
 namespace {

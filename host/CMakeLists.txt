@@ -44,4 +44,4 @@ if(TARGET mujoco::mujoco AND NOT MISO_MUJOCO STREQUAL "OFF")
 endif()
 set(MISO_WITH_MUJOCO ${MISO_WITH_MUJOCO} PARENT_SCOPE)  # tests/ and the installed package's config
 message(STATUS "miso: MuJoCo ${MISO_WITH_MUJOCO} (MISO_MUJOCO=${MISO_MUJOCO})")
-include(${CMAKE_CURRENT_SOURCE_DIR}/dist/sources.cmake)  # miso_dist (MPI/NCCL) stands on miso_host
+include(${CMAKE_CURRENT_SOURCE_DIR}/dist/sources.cmake)  # miso_dist (MPI; NCCL added by cuda/) stands on miso_host

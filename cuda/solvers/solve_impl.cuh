@@ -120,18 +120,34 @@ __global__ void refine_thread_kernel(typename Task::Params p, SolveView<S> v, de
       iters = dev::mppi_solve<Task, S>(p, o.mppi, dl, v.ids[b], static_cast<uint32_t>(k), x0, ref, u, x, &J,
                                        v.mppi_total + i * o.mppi.samples);
       break;
-    case Optimizer::Cem:
-      iters = dev::cem_solve<Task, S>(p, o.cem, dl, v.ids[b], static_cast<uint32_t>(k), x0, ref, u, x, &J,
-                                      v.mppi_total + i * o.cem.samples);
-      break;
-    default: J = S(__longlong_as_double(0x7ff8000000000000LL)); break;  // unreachable: the launcher checked; NaN drops it
+    default: J = S(__longlong_as_double(0x7ff8000000000000LL)); break;  // not launched so (launch_refine); NaN drops it
   }
   store_refined<Task, S>(v, i, u, x, J, iters);
 }
 
-//! Warp -> one candidate (warp_per_candidate, MPPI or CEM by `cem`): lanes split the samples; lane 0 stores.
+//! Thread -> one candidate (thread_per_candidate, CEM): a kernel of its own, so that CEM's local
+//! arrays (mean, std and the elite sums in double) do not weigh on the other solvers' registers.
 template <class Task, class S>
-__global__ void refine_sampling_warp_kernel(typename Task::Params p, SolveView<S> v, dev::Options o, int single, int cem) {
+__global__ void refine_cem_thread_kernel(typename Task::Params p, SolveView<S> v, dev::Options o, int single) {
+  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
+  const long long item = static_cast<long long>(blockIdx.x) * blockDim.x + threadIdx.x;
+  const long long n_items = single ? v.B : static_cast<long long>(v.B) * v.K;
+  if (item >= n_items) return;
+  int k = 0;
+  const long long i = item_candidate(v, item, single, &k);
+  if (i < 0) return;
+  const long long b = i / v.K;
+  S u[H * NU], x[(H + 1) * NX], J = S(0);
+  for (int j = 0; j < H * NU; ++j) u[j] = v.candidates[i * H * NU + j];
+  const dev::Deadline dl = dev::Deadline::after_ns(o.wall_ns);
+  const int iters = dev::cem_solve<Task, S>(p, o.cem, dl, v.ids[b], static_cast<uint32_t>(k), v.x0 + b * NX,
+                                            v.ref + b * (H + 1) * NX, u, x, &J, v.mppi_total + i * o.cem.samples);
+  store_refined<Task, S>(v, i, u, x, J, iters);
+}
+
+//! Warp -> one candidate (warp_per_candidate, MPPI): lanes split the samples; lane 0 stores.
+template <class Task, class S>
+__global__ void refine_mppi_warp_kernel(typename Task::Params p, SolveView<S> v, dev::Options o, int single) {
   constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
   const long long item = (static_cast<long long>(blockIdx.x) * blockDim.x + threadIdx.x) / 32;
   const int lane = threadIdx.x % 32;
@@ -146,11 +162,29 @@ __global__ void refine_sampling_warp_kernel(typename Task::Params p, SolveView<S
   S u[H * NU], x[(H + 1) * NX], J = S(0);
   for (int j = 0; j < H * NU; ++j) u[j] = v.candidates[i * H * NU + j];
   const dev::Deadline dl = dev::Deadline::after_ns(o.wall_ns);
-  const int iters =
-      cem ? dev::cem_solve_warp<Task, S>(p, o.cem, dl, v.ids[b], static_cast<uint32_t>(k), x0, ref, u, x, &J,
-                                         v.mppi_total + i * o.cem.samples, lane)
-          : dev::mppi_solve_warp<Task, S>(p, o.mppi, dl, v.ids[b], static_cast<uint32_t>(k), x0, ref, u, x, &J,
-                                          v.mppi_total + i * o.mppi.samples, lane);
+  const int iters = dev::mppi_solve_warp<Task, S>(p, o.mppi, dl, v.ids[b], static_cast<uint32_t>(k), x0, ref, u, x, &J,
+                                                  v.mppi_total + i * o.mppi.samples, lane);
+  if (lane == 0) store_refined<Task, S>(v, i, u, x, J, iters);
+}
+
+//! Warp -> one candidate (warp_per_candidate, CEM): lanes split the samples; lane 0 stores. A kernel
+//! of its own, like refine_cem_thread_kernel.
+template <class Task, class S>
+__global__ void refine_cem_warp_kernel(typename Task::Params p, SolveView<S> v, dev::Options o, int single) {
+  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
+  const long long item = (static_cast<long long>(blockIdx.x) * blockDim.x + threadIdx.x) / 32;
+  const int lane = threadIdx.x % 32;
+  const long long n_items = single ? v.B : static_cast<long long>(v.B) * v.K;
+  if (item >= n_items) return;  // whole warps leave together (blockDim is a multiple of 32)
+  int k = 0;
+  const long long i = item_candidate(v, item, single, &k);
+  if (i < 0) return;
+  const long long b = i / v.K;
+  S u[H * NU], x[(H + 1) * NX], J = S(0);
+  for (int j = 0; j < H * NU; ++j) u[j] = v.candidates[i * H * NU + j];
+  const dev::Deadline dl = dev::Deadline::after_ns(o.wall_ns);
+  const int iters = dev::cem_solve_warp<Task, S>(p, o.cem, dl, v.ids[b], static_cast<uint32_t>(k), v.x0 + b * NX,
+                                                 v.ref + b * (H + 1) * NX, u, x, &J, v.mppi_total + i * o.cem.samples, lane);
   if (lane == 0) store_refined<Task, S>(v, i, u, x, J, iters);
 }
 
@@ -210,10 +244,15 @@ bool launch_refine(const typename Task::Params& p, const SolveView<S>& v, const 
   using namespace kern;
   if (impl == SolverImpl::thread_per_candidate) {
     switch (opt) {
-      case Optimizer::BoxDdp: case Optimizer::Mppi: case Optimizer::Ilqr: case Optimizer::Cem:
+      case Optimizer::BoxDdp: case Optimizer::Mppi: case Optimizer::Ilqr:
         if (!enqueue) return true;
         refine_thread_kernel<Task, S><<<blocks_for(items, kBlock), kBlock, 0, stream>>>(p, v, o, single);
         MISO_CUDA_CHECK_LAUNCH("refine_thread_kernel");
+        return true;
+      case Optimizer::Cem:
+        if (!enqueue) return true;
+        refine_cem_thread_kernel<Task, S><<<blocks_for(items, kBlock), kBlock, 0, stream>>>(p, v, o, single);
+        MISO_CUDA_CHECK_LAUNCH("refine_cem_thread_kernel");
         return true;
     }
     return false;
@@ -237,11 +276,14 @@ bool launch_refine(const typename Task::Params& p, const SolveView<S>& v, const 
       return true;
     }
     case Optimizer::Mppi:
+      if (!enqueue) return true;
+      refine_mppi_warp_kernel<Task, S><<<blocks_for(items * 32, kBlock), kBlock, 0, stream>>>(p, v, o, single);
+      MISO_CUDA_CHECK_LAUNCH("refine_mppi_warp_kernel");
+      return true;
     case Optimizer::Cem:
       if (!enqueue) return true;
-      refine_sampling_warp_kernel<Task, S><<<blocks_for(items * 32, kBlock), kBlock, 0, stream>>>(
-          p, v, o, single, opt == Optimizer::Cem ? 1 : 0);
-      MISO_CUDA_CHECK_LAUNCH("refine_sampling_warp_kernel");
+      refine_cem_warp_kernel<Task, S><<<blocks_for(items * 32, kBlock), kBlock, 0, stream>>>(p, v, o, single);
+      MISO_CUDA_CHECK_LAUNCH("refine_cem_warp_kernel");
       return true;
   }
   return false;

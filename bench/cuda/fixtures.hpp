@@ -7,6 +7,7 @@
 
 #include <cuda_runtime_api.h>
 
+#include <algorithm>
 #include <functional>
 #include <random>
 #include <string>
@@ -49,7 +50,7 @@ struct SolveFixture {
     const size_t nk = static_cast<size_t>(B) * K;
     x0.resize(pb.x0.size()); ref.resize(pb.reference.size()); c.resize(cand.size()); u.resize(cand.size());
     x.resize(nk * (sh.horizon + 1) * sh.nx); cost.resize(nk); icost.resize(nk); ids.resize(B); iters.resize(nk);
-    sel.resize(B); div.resize(nk); total.resize(nk * options.mppi.samples);
+    sel.resize(B); div.resize(nk); total.resize(nk * std::max(1, cuda::sample_scratch(options)));
     std::vector<std::uint32_t> h_ids(B);
     for (int b = 0; b < B; ++b) h_ids[b] = b;
     x0.upload(pb.x0.data(), pb.x0.size()); ref.upload(pb.reference.data(), pb.reference.size());

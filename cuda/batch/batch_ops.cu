@@ -21,6 +21,7 @@
 
 #include "cuda/common/check.h"
 #include "kernels/common/philox.hpp"
+#include "kernels/solvers/selection.hpp"
 #include "miso/error.hpp"
 
 namespace miso::cuda {
@@ -83,11 +84,8 @@ __global__ void select_min_cost_kernel(const S* cost, int B, int K, int* selecte
   const int b = blockIdx.x * blockDim.x + threadIdx.x;
   if (b >= B) return;
   int best = -1;
-  S best_c = S(0);
-  for (int k = 0; k < K; ++k) {
-    const S c = cost[static_cast<long long>(b) * K + k];
-    if (km::isfinite(c) && (best < 0 || c < best_c)) { best = k; best_c = c; }
-  }
+  double best_c = 0;  // S -> double keeps the order: the choice of the solvers' Λ (kernels/solvers/selection.hpp)
+  for (int k = 0; k < K; ++k) contract::selection_step(k, double(cost[static_cast<long long>(b) * K + k]), &best, &best_c);
   selected[b] = best;
 }
 

@@ -39,13 +39,9 @@ class DeviceStep {
     MISO_CHECK(s.model->config.src_len == sh_.horizon, "CUDA planner: the model's src_len ", s.model->config.src_len,
                " is not the task's horizon ", sh_.horizon);
     MISO_CHECK(sh_.nu <= kMaxControlDim, "CUDA planner: ", sh_.nu, " controls, the candidate kernel takes at most ", kMaxControlDim);
-    MISO_CHECK(s.selection.kind != Selection<float>::Kind::Custom, "CUDA planner: a custom selection runs on the CPU only");
-    sel_.cost_plus_violation = s.selection.kind == Selection<float>::Kind::CostPlusViolation ? 1 : 0;
-    sel_.beta = s.selection.beta;
+    sel_ = device_selection(s.selection);
     cs_ = control_scaler(*s.model, sh_.nu);
-    samples_ = s.solver.optimizer == Optimizer::Mppi  ? s.solver.mppi.samples
-               : s.solver.optimizer == Optimizer::Cem ? s.solver.cem.samples
-                                                      : 0;
+    samples_ = sample_scratch(s.solver);
   }
   DeviceStep(const DeviceStep&) = delete;
   DeviceStep& operator=(const DeviceStep&) = delete;
@@ -58,15 +54,7 @@ class DeviceStep {
     std::vector<std::uint32_t> ids = pb.ids;
     if (ids.empty())
       for (int b = 0; b < B; ++b) ids.push_back(static_cast<std::uint32_t>(b));
-    SolveResult<float> r;
-    r.B = B; r.K = kk_; r.H = H; r.nx = NX; r.nu = NU;
-    r.controls.resize(n * H * NU);
-    r.states.resize(n * (H + 1) * NX);
-    r.cost.resize(n);
-    r.initial_cost.resize(n);
-    r.iterations.resize(n);
-    r.diverged.resize(n);
-    r.selected.resize(B);
+    SolveResult<float> r = SolveResult<float>::sized(B, kk_, H, NX, NU);
 
     std::lock_guard<std::mutex> lock(mu_);
     reserve(B);

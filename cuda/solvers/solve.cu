@@ -94,9 +94,10 @@ template <class Task>
 TaskKernels builtin_kernels() {
   return {Task::kName, &launch_solve_task<Task, float>, &launch_solve_task<Task, double>};
 }
-std::vector<TaskKernels> builtin_task_kernels() {
-  return {builtin_kernels<ToyTask>(), builtin_kernels<CartpoleTask>(), builtin_kernels<ReacherTask>(),
-          builtin_kernels<DrivingTask>()};
+std::vector<TaskKernels> builtin_task_kernels() {  // BuiltinTasks: kernels/tasks/builtin_tasks.hpp
+  std::vector<TaskKernels> v;
+  BuiltinTasks::for_each([&](auto task) { v.push_back(builtin_kernels<decltype(task)>()); });
+  return v;
 }
 // The built-ins are in the table from the start, so cuda::solve needs no registration call for them
 // (register_backend() also fills the host registry's slots behind miso::solve(..., Backend::Cuda)).
@@ -183,35 +184,24 @@ void down(S* h, size_t n, const S* d, cudaStream_t s) {
 
 }  // namespace
 
+int sample_scratch(const SolverOptions& o) {
+  return o.optimizer == Optimizer::Mppi ? o.mppi.samples : o.optimizer == Optimizer::Cem ? o.cem.samples : 0;
+}
+
 template <class S>
 SolveResult<S> solve(const ProblemBatch<S>& pb, const S* candidates, int K, const SolverOptions& options, Mode mode,
                      const Selection<S>& selection, SolverImpl impl) {
-  MISO_CHECK(selection.kind != Selection<S>::Kind::Custom,
-             "CUDA backend: a custom selection function runs on the CPU only (use backend cpu, or MinCost / CostPlusViolation)");
+  const DeviceSelection sel = device_selection(selection);  // refuses a custom one
   MISO_CHECK(K >= 1 && candidates != nullptr, "CUDA solve: need K >= 1 candidates");
   const TaskShape sh = task_shape(pb.task);
   const dev::Options o = make_device_options(options, sh.nx, sh.nu, sh.horizon);
   const int B = pb.B, H = sh.horizon, NX = sh.nx, NU = sh.nu;
   const size_t n = static_cast<size_t>(B) * K;
-  const int samples = options.optimizer == Optimizer::Mppi  ? options.mppi.samples
-                      : options.optimizer == Optimizer::Cem ? options.cem.samples
-                                                            : 0;  // the sample-score scratch (SolveView::mppi_total)
+  const int samples = sample_scratch(options);
   std::vector<std::uint32_t> ids = pb.ids;
   if (ids.empty())
     for (int b = 0; b < B; ++b) ids.push_back(static_cast<std::uint32_t>(b));
-  DeviceSelection sel;
-  sel.cost_plus_violation = selection.kind == Selection<S>::Kind::CostPlusViolation ? 1 : 0;
-  sel.beta = selection.beta;
-
-  SolveResult<S> r;
-  r.B = B; r.K = K; r.H = H; r.nx = NX; r.nu = NU;
-  r.controls.resize(n * H * NU);
-  r.states.resize(n * (H + 1) * NX);
-  r.cost.resize(n);
-  r.initial_cost.resize(n);
-  r.iterations.resize(n);
-  r.diverged.resize(n);
-  r.selected.resize(B);
+  SolveResult<S> r = SolveResult<S>::sized(B, K, H, NX, NU);
 
   Context& c = context();
   std::lock_guard<std::mutex> lock(c.mu);

@@ -58,6 +58,19 @@ struct DeviceSelection {
   int cost_plus_violation = 0;
   double beta = 0;
 };
+//! A host Selection (MinCost or CostPlusViolation) as the device takes it.
+template <class S>
+DeviceSelection device_selection(const Selection<S>& s) {
+  MISO_CHECK(s.kind != Selection<S>::Kind::Custom,
+             "CUDA backend: a custom selection function runs on the CPU only (use backend cpu, or MinCost / CostPlusViolation)");
+  DeviceSelection d;
+  d.cost_plus_violation = s.kind == Selection<S>::Kind::CostPlusViolation ? 1 : 0;
+  d.beta = s.beta;
+  return d;
+}
+
+//! Samples per candidate of the sample-score scratch SolveView::mppi_total: MPPI's or CEM's, 0 for the others.
+int sample_scratch(const SolverOptions& o);
 
 //! SolverOptions -> kernel POD, with the CPU solvers' checks (throws miso::Error naming the field).
 dev::Options make_device_options(const SolverOptions& o, int nx, int nu, int horizon);

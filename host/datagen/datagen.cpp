@@ -28,11 +28,15 @@ bool file_exists(const std::string& p) {
 }
 
 nlohmann::json solver_json(const SolverOptions& o) {
-  return {{"optimizer", optimizer_name(o.optimizer)},
+  nlohmann::json j = {{"optimizer", optimizer_name(o.optimizer)},
           {"boxddp", {o.boxddp.iterations, o.boxddp.max_linesearch_iter}},
           {"mppi", {o.mppi.updates, o.mppi.samples, o.mppi.lambda, o.mppi.noise_sigma, o.mppi.seed}},
           {"ilqr", {o.ilqr.iterations, o.ilqr.state_trust_region, o.ilqr.input_trust_region}},
           {"wall_ms", o.wall_ms}};
+  // CEM's settings only where it runs: partial files of the other optimizers made before CEM still resume
+  if (o.optimizer == Optimizer::Cem)
+    j["cem"] = {o.cem.iterations, o.cem.samples, o.cem.elite_fraction, o.cem.momentum, o.cem.init_std, o.cem.seed};
+  return j;
 }
 
 // What a partial file must agree with to be resumed.

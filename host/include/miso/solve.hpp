@@ -69,6 +69,20 @@ struct SolveResult {
   std::vector<std::uint8_t> diverged;//!< (B,K) 1 if the optimizer produced NaN/Inf (result = initial rollout)
                                      //!< or the candidate's own rollout was not finite (cost +inf)
   std::vector<int> selected;         //!< (B) index of the chosen candidate
+  //! Every array sized for (B, K) candidates of horizon H; iterations and diverged 0, selected -1.
+  static SolveResult sized(int B, int K, int H, int nx, int nu) {
+    SolveResult r;
+    r.B = B; r.K = K; r.H = H; r.nx = nx; r.nu = nu;
+    const size_t n = static_cast<size_t>(B) * K;
+    r.controls.resize(n * H * nu);
+    r.states.resize(n * (H + 1) * nx);
+    r.cost.resize(n);
+    r.initial_cost.resize(n);
+    r.iterations.assign(n, 0);
+    r.diverged.assign(n, 0);
+    r.selected.assign(B, -1);
+    return r;
+  }
   S selected_cost(int b) const { return cost[b * K + selected[b]]; }
   const S* selected_controls(int b) const { return controls.data() + (static_cast<size_t>(b) * K + selected[b]) * H * nu; }
   const S* selected_states(int b) const { return states.data() + (static_cast<size_t>(b) * K + selected[b]) * (H + 1) * nx; }

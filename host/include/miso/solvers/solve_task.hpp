@@ -75,16 +75,8 @@ SolveResult<S> solve_task(const typename Task::Params& p, const ProblemBatch<S>&
                           const SolverOptions& o, Mode mode, const Selection<S>& sel) {
   constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
   const int B = pb.B;
-  SolveResult<S> r;
-  r.B = B; r.K = K; r.H = H; r.nx = NX; r.nu = NU;
+  SolveResult<S> r = SolveResult<S>::sized(B, K, H, NX, NU);
   const size_t n = static_cast<size_t>(B) * K;
-  r.controls.resize(n * H * NU);
-  r.states.resize(n * (H + 1) * NX);
-  r.cost.resize(n);
-  r.initial_cost.resize(n);
-  r.iterations.assign(n, 0);
-  r.diverged.assign(n, 0);
-  r.selected.assign(B, -1);
   const S inf = std::numeric_limits<S>::infinity();
   if (!optimizer_info(o.optimizer).cpu) throw not_on_cpu(o.optimizer);
 

@@ -103,8 +103,8 @@ MISO_DEV void pnqp(const S* H, const S* q, const S* lo, const S* hi, const S* k_
 
 //! boxddp_solve on the device: u (H,NU) initial guess in, best iterate out; x ((H+1),NX) out.
 template <class Task, class S>
-MISO_DEV int boxddp_solve(const typename Task::Params& p, const BoxDdpOpt& opt, const Deadline& deadline, const S* x0,
-                          const S* ref, S* u, S* x, S* cost) {
+MISO_DEV int boxddp_solve(const typename Task::Params& p, const BoxDdpOpt& opt, const Deadline& deadline, const S* x0 /*(NX)*/,
+                          const S* ref /*((H+1),NX)*/, S* u /*(H,NU)*/, S* x /*((H+1),NX)*/, S* cost) {
   constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
   S lb[NU], ub[NU];
   Task::template control_bounds<S>(p, lb, ub);
@@ -245,7 +245,7 @@ struct BoxDdpWarpSmem {
  on return, x its states; *cost written by every lane. */
 template <class Task, class S>
 MISO_DEV int boxddp_solve_warp(const typename Task::Params& p, const BoxDdpOpt& opt, const Deadline& deadline,
-                               const S* x0, const S* ref, S* sm, S* cost, int lane) {
+                               const S* x0 /*(NX)*/, const S* ref /*((H+1),NX)*/, S* sm, S* cost, int lane) {
   constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
   using L = BoxDdpWarpSmem<Task, S>;
   S* x = sm + L::x;

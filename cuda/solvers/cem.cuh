@@ -57,7 +57,7 @@ MISO_DEV void cem_refit(const CemOpt& opt, double* mean, double* sd, int i, doub
 //! One thread: cem_solve. total: (samples) scratch.
 template <class Task, class S>
 MISO_DEV int cem_solve(const typename Task::Params& p, const CemOpt& opt, const Deadline& deadline, uint32_t problem_id,
-                       uint32_t candidate, const S* x0, const S* ref, S* u, S* x, S* cost, double* total) {
+                       uint32_t candidate, const S* x0 /*(NX)*/, const S* ref /*((H+1),NX)*/, S* u /*(H,NU)*/, S* x /*((H+1),NX)*/, S* cost, double* total) {
   constexpr int NU = Task::NU, H = Task::H, HU = H * NU;
   const int K = opt.samples;
   S lb[NU], ub[NU];
@@ -123,7 +123,7 @@ MISO_DEV int warp_min_int(int v) {
 //! The best sample of an iteration is the warp's lowest (J, k); its lanes then all redraw it.
 template <class Task, class S>
 MISO_DEV int cem_solve_warp(const typename Task::Params& p, const CemOpt& opt, const Deadline& deadline,
-                            uint32_t problem_id, uint32_t candidate, const S* x0, const S* ref, S* u, S* x, S* cost,
+                            uint32_t problem_id, uint32_t candidate, const S* x0 /*(NX)*/, const S* ref /*((H+1),NX)*/, S* u /*(H,NU)*/, S* x /*((H+1),NX)*/, S* cost,
                             double* total, int lane) {
   constexpr int NU = Task::NU, H = Task::H, HU = H * NU;
   const int K = opt.samples;

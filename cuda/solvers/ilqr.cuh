@@ -9,8 +9,8 @@
 namespace miso::cuda::dev {
 
 template <class Task, class S>
-MISO_DEV int ilqr_solve(const typename Task::Params& p, const IlqrOpt& opt, const Deadline& deadline, const S* x0,
-                        const S* ref, S* u, S* x, S* cost) {
+MISO_DEV int ilqr_solve(const typename Task::Params& p, const IlqrOpt& opt, const Deadline& deadline, const S* x0 /*(NX)*/,
+                        const S* ref /*((H+1),NX)*/, S* u /*(H,NU)*/, S* x /*((H+1),NX)*/, S* cost) {
   constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
   S q_tr[NX], r_tr[NU];
   for (int i = 0; i < NX; ++i) q_tr[i] = S(opt.q_tr[i]);
@@ -134,8 +134,8 @@ struct IlqrWarpSmem {
  ((H+1),NX) arrays in shared memory (u holds the initial inputs on entry); *cost written by every lane.
 */
 template <class Task, class S>
-MISO_DEV int ilqr_solve_warp(const typename Task::Params& p, const IlqrOpt& opt, const Deadline& deadline, const S* x0,
-                             const S* ref, S* sm, S* cost, int lane) {
+MISO_DEV int ilqr_solve_warp(const typename Task::Params& p, const IlqrOpt& opt, const Deadline& deadline, const S* x0 /*(NX)*/,
+                             const S* ref /*((H+1),NX)*/, S* sm, S* cost, int lane) {
   constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
   using L = IlqrWarpSmem<Task, S>;
   S* x = sm + L::x;

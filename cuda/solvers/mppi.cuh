@@ -60,7 +60,7 @@ MISO_DEV double mppi_stage0_zero(const typename Task::Params& p, const S* x0, co
 //! One thread: mppi_solve. total: (samples) scratch.
 template <class Task, class S>
 MISO_DEV int mppi_solve(const typename Task::Params& p, const MppiOpt& opt, const Deadline& deadline, uint32_t problem_id,
-                        uint32_t candidate, const S* x0, const S* ref, S* u, S* x, S* cost, double* total) {
+                        uint32_t candidate, const S* x0 /*(NX)*/, const S* ref /*((H+1),NX)*/, S* u /*(H,NU)*/, S* x /*((H+1),NX)*/, S* cost, double* total) {
   constexpr int NU = Task::NU, H = Task::H;
   const int K = opt.samples;
   S lb[NU], ub[NU];
@@ -113,7 +113,7 @@ MISO_DEV double warp_sum(double v) {
 //! writes and reads only its own entries, so no barrier is needed.
 template <class Task, class S>
 MISO_DEV int mppi_solve_warp(const typename Task::Params& p, const MppiOpt& opt, const Deadline& deadline,
-                             uint32_t problem_id, uint32_t candidate, const S* x0, const S* ref, S* u, S* x, S* cost,
+                             uint32_t problem_id, uint32_t candidate, const S* x0 /*(NX)*/, const S* ref /*((H+1),NX)*/, S* u /*(H,NU)*/, S* x /*((H+1),NX)*/, S* cost,
                              double* total, int lane) {
   constexpr int NU = Task::NU, H = Task::H;
   const int K = opt.samples;

@@ -15,17 +15,12 @@
 #include "cuda/batch/batch_ops.h"
 #include "cuda/common/buffer.h"
 #include "cuda/device_info.h"
+#include "gpu_test.hpp"
 
 namespace miso {
 namespace {
 
-#define MISO_REQUIRE_GPU() \
-  if (cuda::visible_device_count() == 0) GTEST_SKIP() << "no CUDA device visible"
-
-std::uint64_t fresh_seed() {
-  static std::random_device rd;
-  return (static_cast<std::uint64_t>(rd()) << 32) ^ rd();
-}
+using test::fresh_seed;
 
 //! Costs on a coarse grid (many exact ties), some +inf / -inf / NaN, and whole problems non-finite.
 template <class S>

@@ -23,6 +23,7 @@
 
 #include "common/allclose.hpp"
 #include "cuda/device_info.h"
+#include "gpu_test.hpp"
 #include "cuda/solvers/solve.h"
 #include "miso/sampling.hpp"
 #include "miso/solve.hpp"
@@ -31,13 +32,7 @@
 namespace miso {
 namespace {
 
-#define MISO_REQUIRE_GPU() \
-  if (cuda::visible_device_count() == 0) GTEST_SKIP() << "no CUDA device visible"
-
-std::uint64_t fresh_seed() {
-  static std::random_device rd;
-  return (static_cast<std::uint64_t>(rd()) << 32) ^ rd();
-}
+using test::fresh_seed;
 
 template <class S>
 std::vector<S> random_candidates(const std::string& task, int B, int K, std::uint64_t seed) {

@@ -12,6 +12,7 @@
 #include <sys/stat.h>
 
 #include "cuda/device_info.h"
+#include "gpu_test.hpp"
 #include "cuda/planner/device_step.h"
 #include "cuda/solvers/solve.h"
 #include "miso/evaluate.hpp"
@@ -25,13 +26,7 @@
 namespace miso {
 namespace {
 
-#define MISO_REQUIRE_GPU() \
-  if (cuda::visible_device_count() == 0) GTEST_SKIP() << "no CUDA device visible"
-
-std::uint64_t fresh_seed() {
-  static std::random_device rd;
-  return (static_cast<std::uint64_t>(rd()) << 32) ^ rd();
-}
+using test::fresh_seed;
 
 void register_gpu() {
   static const bool once = [] {

@@ -11,6 +11,7 @@
 #include <random>
 #include <sys/stat.h>
 
+#include "common/planner_fixtures.hpp"
 #include "cuda/device_info.h"
 #include "gpu_test.hpp"
 #include "cuda/planner/device_step.h"
@@ -37,36 +38,12 @@ void register_gpu() {
   (void)once;
 }
 
-// A random-weight miso-wta model (K candidates) of a small architecture in <tmp>/<task>/.
 std::string random_models(const std::string& task, int K, std::uint64_t seed) {
-  const std::string dir = ::testing::TempDir() + "/planner_cuda_" + task + "_" + std::to_string(K);
-  ::mkdir(dir.c_str(), 0755);
-  ::mkdir((dir + "/" + task).c_str(), 0755);
-  nn::TransformerConfig c = nn::default_config(task, K);
-  c.n_layer = 2;
-  c.n_embd = 32;
-  nn::save_model(dir + "/" + task + "/miso-wta.safetensors", nn::make_model(task, c, nn::ModelKind::Transformer, 1, seed));
-  return dir;
+  return test::random_miso_wta_dir("planner_cuda", task, K, seed, 2, 32);
 }
 
-struct Batch {
-  ProblemBatch<float> pb;
-  std::vector<float> ws_u, ws_x;
-};
-
-Batch sampled(const std::string& task, int B, std::uint64_t seed) {
-  Batch b;
-  b.pb = sample_problems<float>(task, B, seed % 1000000007ull);
-  const TaskShape sh = task_shape(task);
-  std::mt19937_64 g(seed);
-  std::normal_distribution<float> d(0.f, 0.1f);
-  b.ws_u.resize(static_cast<size_t>(B) * sh.horizon * sh.nu);
-  for (float& v : b.ws_u) v = d(g);
-  b.ws_x.resize(static_cast<size_t>(B) * (sh.horizon + 1) * sh.nx);
-  std::vector<float> cost(B);
-  evaluate_candidates<float>(b.pb, b.ws_u.data(), 1, b.ws_x.data(), cost.data());
-  return b;
-}
+using Batch = test::ProblemsWithWarmStart;
+Batch sampled(const std::string& task, int B, std::uint64_t seed) { return test::sampled_with_warm_start(task, B, seed); }
 
 PlannerOptions options(const std::string& task, const std::string& initializer, int K, Mode mode, Backend backend,
                        std::uint64_t seed) {

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <sys/stat.h>
 
+#include "common/planner_fixtures.hpp"
 #include "miso/error.hpp"
 #include "miso/evaluate.hpp"
 #include "miso/initializer.hpp"
@@ -18,35 +19,12 @@
 namespace miso {
 namespace {
 
-// An untrained (random) miso-wta model for the task, K candidates, in <dir>/<task>/.
 std::string random_model_dir(const std::string& task, int K, std::uint64_t seed) {
-  const std::string dir = ::testing::TempDir() + "/planner_models_" + task + "_" + std::to_string(K);
-  ::mkdir(dir.c_str(), 0755);
-  ::mkdir((dir + "/" + task).c_str(), 0755);
-  nn::TransformerConfig c = nn::default_config(task, K);
-  c.n_layer = 1;
-  c.n_embd = 16;
-  nn::save_model(dir + "/" + task + "/miso-wta.safetensors", nn::make_model(task, c, nn::ModelKind::Transformer, 1, seed));
-  return dir;
+  return test::random_miso_wta_dir("planner_models", task, K, seed, 1, 16);
 }
 
-struct Batch {
-  ProblemBatch<float> pb;
-  std::vector<float> ws_u, ws_x;
-};
-
-// B sampled problems with a warm start of small random controls rolled out from x0.
-Batch sampled(const std::string& task, int B, std::uint64_t seed) {
-  Batch b;
-  b.pb = sample_problems<float>(task, B, seed);
-  const TaskShape sh = task_shape(task);
-  b.ws_u.resize(static_cast<size_t>(B) * sh.horizon * sh.nu);
-  for (size_t i = 0; i < b.ws_u.size(); ++i) b.ws_u[i] = 0.05f * std::sin(0.7f * float(i) + float(seed));
-  b.ws_x.resize(static_cast<size_t>(B) * (sh.horizon + 1) * sh.nx);
-  std::vector<float> cost(B);
-  evaluate_candidates<float>(b.pb, b.ws_u.data(), 1, b.ws_x.data(), cost.data());
-  return b;
-}
+using Batch = test::ProblemsWithWarmStart;
+Batch sampled(const std::string& task, int B, std::uint64_t seed) { return test::sampled_with_warm_start(task, B, seed); }
 
 PlannerOptions star_options(const std::string& task, int K, Mode mode) {
   PlannerOptions o = default_planner_options(task);

@@ -12,7 +12,9 @@
 #include <cstdlib>
 #include <sys/stat.h>
 
+#include "miso/evaluate.hpp"
 #include "miso/nn/model.hpp"
+#include "miso/nn/predictor.hpp"
 #include "miso/planner.hpp"
 #include "miso/sampling.hpp"
 #include "miso/tasks.hpp"
@@ -68,7 +70,34 @@ void miso_step(benchmark::State& st, const std::string& task) {
   st.SetLabel(trained ? "trained miso-wta" : "random weights");
 }
 
+// The same step without the planner: predict_candidates and solve called directly (what this benchmark
+// did before the planner existed), to show what the object costs beside the work it does.
+void miso_step_direct(benchmark::State& st, const std::string& task) {
+  const int B = static_cast<int>(st.range(0)), K = static_cast<int>(st.range(1));
+  bool trained = false;
+  const nn::Model model = nn::load_model(model_path(models_dir_for(task, K, trained), task, "miso-wta", K));
+  const auto sh = task_shape(task);
+  const ProblemBatch<float> pb = sample_problems<float>(task, B, 777);
+  std::vector<float> ws_u(static_cast<size_t>(B) * sh.horizon * sh.nu), ws_x(static_cast<size_t>(B) * (sh.horizon + 1) * sh.nx);
+  for (int b = 0; b < B; ++b)
+    zero_warm_start<float>(task, ws_u.data() + static_cast<size_t>(b) * sh.horizon * sh.nu,
+                           ws_x.data() + static_cast<size_t>(b) * (sh.horizon + 1) * sh.nx);
+  const SolverOptions options = online_preset(task, default_optimizer(task));
+  double selected_cost = 0;
+  for (auto _ : st) {
+    const auto cand = nn::predict_candidates(model, pb.x0.data(), pb.reference.data(), ws_u.data(), ws_x.data(), B);
+    const auto r = solve<float>(pb, cand.data(), K, options, Mode::Multiple);
+    benchmark::DoNotOptimize(r.selected.data());
+    for (int b = 0; b < B; ++b) selected_cost += r.selected_cost(b);
+  }
+  st.SetItemsProcessed(st.iterations() * B);
+  st.counters["mean_J"] = selected_cost / (double(st.iterations()) * B);
+  st.SetLabel(trained ? "trained miso-wta, no planner" : "random weights, no planner");
+}
+
 void BM_cpu_miso_step_cartpole(benchmark::State& st) { miso_step(st, "cartpole"); }
+void BM_cpu_miso_step_direct_cartpole(benchmark::State& st) { miso_step_direct(st, "cartpole"); }
+void BM_cpu_miso_step_direct_driving(benchmark::State& st) { miso_step_direct(st, "driving"); }
 void BM_cpu_miso_step_reacher(benchmark::State& st) { miso_step(st, "reacher"); }
 void BM_cpu_miso_step_driving(benchmark::State& st) { miso_step(st, "driving"); }
 
@@ -77,6 +106,8 @@ void BM_cpu_miso_step_driving(benchmark::State& st) { miso_step(st, "driving"); 
 BENCHMARK(BM_cpu_miso_step_cartpole) MISO_STEP_GRID;
 BENCHMARK(BM_cpu_miso_step_reacher) MISO_STEP_GRID;
 BENCHMARK(BM_cpu_miso_step_driving) MISO_STEP_GRID;
+BENCHMARK(BM_cpu_miso_step_direct_cartpole)->ArgsProduct({{1, 64}, {32}})->ArgNames({"B", "K"})->UseRealTime()->MinTime(0.1)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_cpu_miso_step_direct_driving)->ArgsProduct({{1, 64}, {32}})->ArgNames({"B", "K"})->UseRealTime()->MinTime(0.1)->Unit(benchmark::kMicrosecond);
 #undef MISO_STEP_GRID
 
 }  // namespace

@@ -59,6 +59,21 @@ void BM_cpu_solve_toy_boxddp(benchmark::State& st) { run(st, "toy", Optimizer::B
 // Single mode: Λ on the initial candidates, one optimizer run per problem (K only costs rollouts).
 void BM_cpu_solve_single_driving_ilqr(benchmark::State& st) { run(st, "driving", Optimizer::Ilqr, Mode::Single); }
 
+// MPPI as sampling-MPC users run it: one update of one candidate with many samples (the CPU twin of a
+// GPU sample-parallel kernel, issue #15 item 3). Args: samples. Reacher (its horizon; MPPI-Generic's
+// cart-pole at H = 100 is not a task here yet).
+void BM_cpu_mppi_samples_reacher(benchmark::State& st) {
+  SolveFixture f("reacher", Optimizer::Mppi, 1, 1, 1);
+  f.options.mppi.samples = static_cast<int>(st.range(0));
+  for (auto _ : st) {
+    auto r = miso::solve<float>(f.pb, f.candidates.data(), 1, f.options, Mode::Multiple);
+    benchmark::DoNotOptimize(r.selected.data());
+  }
+  st.counters["samples/s"] = benchmark::Counter(double(st.iterations()) * st.range(0), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_cpu_mppi_samples_reacher)->Arg(256)->Arg(2048)->Arg(16384)->ArgNames({"samples"})->UseRealTime()
+    ->MinTime(0.1)->Unit(benchmark::kMillisecond);
+
 // The full grid; the slowest point (driving, B=1024, K=128, iters=10) is about 10 s per call here,
 // so MinTime is short and such points run one iteration per repetition.
 #define MISO_SOLVE_GRID                                                                                 \

@@ -62,6 +62,18 @@ PlannerOptions planner_options(const EvalOptions& o, const std::string& initiali
   return p;
 }
 
+// The evaluation's closed-loop test episodes (task, seeds, steps, plant, progress); the planner is the caller's.
+SequentialOptions test_episodes(const EvalOptions& o) {
+  SequentialOptions so;
+  so.task = o.task;
+  so.episodes = o.episodes;
+  so.first_seed = o.first_seed;
+  so.steps = o.steps;
+  so.plant = o.plant;
+  so.progress = o.progress;
+  return so;
+}
+
 ProblemBatch<float> batch_of(const std::string& task, const Instances& in) {
   ProblemBatch<float> pb;
   pb.task = task;
@@ -116,16 +128,10 @@ EvalRow finish_row(const std::string& name, int K, std::vector<double> values, c
 // The one-off instances: every step of warm-start closed-loop test episodes (the online budget,
 // on the evaluation's backend).
 Instances logged_instances(const EvalOptions& o, const TaskShape& sh) {
-  SequentialOptions so;
-  so.task = o.task;
-  so.episodes = o.episodes;
-  so.first_seed = o.first_seed;
-  so.steps = o.steps;
-  so.plant = o.plant;
+  SequentialOptions so = test_episodes(o);
   so.planner = planner_options(o, "warm-start");
   so.planner.mode = Mode::Single;
   so.planner.violation_beta = -1;
-  so.progress = o.progress;
   const int steps = o.steps > 0 ? o.steps : default_episode_steps(o.task);
   const int NX = sh.nx, NU = sh.nu, H = sh.horizon;
   Instances in;
@@ -174,13 +180,7 @@ std::vector<EvalRow> eval_sequential(const EvalOptions& o, const std::vector<Pla
                                      const TaskShape& sh) {
   std::vector<EvalRow> rows;
   for (const Planner& p : planners) {
-    SequentialOptions so;
-    so.task = o.task;
-    so.episodes = o.episodes;
-    so.first_seed = o.first_seed;
-    so.steps = o.steps;
-    so.plant = o.plant;
-    so.progress = o.progress;
+    SequentialOptions so = test_episodes(o);
     std::mutex mu;
     std::vector<int> counts;
     long long n_sel = 0, not_worse = 0;

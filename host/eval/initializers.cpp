@@ -38,7 +38,10 @@ std::shared_ptr<const nn::Model> load_proposal_model(const InitializerSetup& s, 
 }
 
 Proposer model_proposer(const InitializerSetup& s, const std::string& file, int K) {
-  const std::shared_ptr<const nn::Model> model = load_proposal_model(s, file, K);
+  return model_proposer(load_proposal_model(s, file, K));
+}
+
+Proposer model_proposer(std::shared_ptr<const nn::Model> model) {
   return [model](const InitializerInput& in) {
     return nn::predict_candidates(*model, in.x0, in.reference, in.ws_controls, in.ws_states, in.B);
   };

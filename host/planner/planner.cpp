@@ -59,15 +59,21 @@ Planner::Planner(PlannerOptions options) : o_(std::move(options)) {
   s.models_dir = o_.models_dir;
   s.perturb_sigma = o_.perturb_sigma;
   s.seed = o_.seed;
-  propose_ = make_proposer(*entry_, s);
+  // A model's candidates (no maker of its own): loaded once here, shared with a device step below.
+  const bool model_initializer = !entry_->make && entry_->proposes != CandidateCount::None;
+  std::shared_ptr<const nn::Model> model;
+  if (model_initializer) {
+    model = load_proposal_model(s, entry_->model, initializer_proposals(*entry_, o_.K));
+    propose_ = model_proposer(model);
+  } else {
+    propose_ = make_proposer(*entry_, s);
+  }
   selection_ = violation_selection<float>(o_.violation_beta >= 0 ? o_.violation_beta : find_task(o_.task).traits.violation_beta);
   candidates_ = propose_ ? initializer_candidates(*entry_, o_.K) : 1;
   if (o_.backend != Backend::Cuda) return;
   MISO_CHECK(find_task(o_.task).cuda_solve<float>() != nullptr, "planner: task '", o_.task,
              "' has no CUDA solve: build miso with CUDA and call miso::cuda::register_backend() (built-in tasks) or "
              "miso::cuda::register_task<Task>() (your own), or use backend cpu");
-  // A model's candidates (no maker of its own): the whole step can run on the device.
-  const bool model_initializer = !entry_->make && !entry_->model.empty() && entry_->proposes != CandidateCount::None;
   std::function<DevicePlanStep(const DevicePlanSetup&)> factory;
   {
     std::lock_guard<std::mutex> lock(cuda_plan_step_slot().mu);
@@ -76,7 +82,7 @@ Planner::Planner(PlannerOptions options) : o_(std::move(options)) {
   if (!o_.device_forward || !model_initializer || !factory) return;
   DevicePlanSetup d;
   d.task = o_.task;
-  d.model = load_proposal_model(s, entry_->model, initializer_proposals(*entry_, o_.K));
+  d.model = model;
   d.warm_start_slot = entry_->with_warm_start;
   d.solver = solver();
   d.mode = o_.mode;
@@ -84,37 +90,39 @@ Planner::Planner(PlannerOptions options) : o_(std::move(options)) {
   device_ = factory(d);
 }
 
-std::vector<float> Planner::candidates(const ProblemBatch<float>& pb, const float* ws_u, const float* ws_x) const {
+void Planner::check_inputs(const ProblemBatch<float>& pb, const float* ws_u, const float* ws_x) const {
   MISO_CHECK(pb.task == o_.task, "planner for task '", o_.task, "' was given problems of task '", pb.task, "'");
   validate(pb);
   MISO_CHECK(ws_u != nullptr && ws_x != nullptr, "planner: the warm start (controls and states) is required");
+}
+
+std::vector<float> Planner::candidates(const ProblemBatch<float>& pb, const float* ws_u, const float* ws_x) const {
+  check_inputs(pb, ws_u, ws_x);
   const int H = shape_.horizon, NU = shape_.nu;
   const size_t per_u = static_cast<size_t>(H) * NU;
-  const std::vector<float> ws(ws_u, ws_u + pb.B * per_u);
-  if (!propose_) return ws;  // the warm start alone (warm-start, oracle)
-  std::vector<std::uint32_t> ids = pb.ids;
-  if (ids.empty())
-    for (int b = 0; b < pb.B; ++b) ids.push_back(static_cast<std::uint32_t>(b));
+  auto warm_start = [&] { return std::vector<float>(ws_u, ws_u + pb.B * per_u); };
+  if (!propose_) return warm_start();  // the warm start alone (warm-start, oracle)
+  std::vector<std::uint32_t> default_ids;  // solve()'s default: 0..B-1
+  if (pb.ids.empty())
+    for (int b = 0; b < pb.B; ++b) default_ids.push_back(static_cast<std::uint32_t>(b));
   InitializerInput in;
   in.B = pb.B;
   in.x0 = pb.x0.data();
   in.reference = pb.reference.data();
   in.ws_controls = ws_u;
   in.ws_states = ws_x;
-  in.ids = ids.data();
+  in.ids = pb.ids.empty() ? default_ids.data() : pb.ids.data();
   const int k = initializer_proposals(*entry_, o_.K);
   std::vector<float> c = propose_(in);
   MISO_CHECK(c.size() == static_cast<size_t>(pb.B) * k * per_u, "initializer '", entry_->name, "' returned ", c.size(),
              " values, expected B * K * H * NU = ", pb.B, " * ", k, " * ", H, " * ", NU);
-  if (entry_->with_warm_start) c = with_warm_start_candidate<float>(c, pb.B, k, ws, H, NU);
+  if (entry_->with_warm_start) c = with_warm_start_candidate<float>(c, pb.B, k, warm_start(), H, NU);
   return c;
 }
 
 SolveResult<float> Planner::plan(const ProblemBatch<float>& pb, const float* ws_u, const float* ws_x) const {
   if (device_) {
-    MISO_CHECK(pb.task == o_.task, "planner for task '", o_.task, "' was given problems of task '", pb.task, "'");
-    validate(pb);
-    MISO_CHECK(ws_u != nullptr && ws_x != nullptr, "planner: the warm start (controls and states) is required");
+    check_inputs(pb, ws_u, ws_x);
     return device_(pb, ws_u, ws_x);
   }
   const std::vector<float> c = candidates(pb, ws_u, ws_x);

@@ -102,6 +102,8 @@ Proposer make_proposer(const InitializerEntry& e, const InitializerSetup& setup)
 Proposer model_proposer(const InitializerSetup& setup, const std::string& file, int K);
 //! The model model_proposer proposes with (loaded and checked the same way), for a backend that runs it itself.
 std::shared_ptr<const nn::Model> load_proposal_model(const InitializerSetup& setup, const std::string& file, int K);
+//! The proposer of a model already loaded (load_proposal_model): its candidates for the instances.
+Proposer model_proposer(std::shared_ptr<const nn::Model> model);
 
 //! K copies of base (B, H, NU) plus N(0, sigma^2) noise from the Philox stream (seed; id, 0x9E37, k):
 //! the perturbation baselines. Returns (B, K, H, NU).

@@ -102,6 +102,9 @@ class Planner {
   bool step_on_device() const { return static_cast<bool>(device_); }
 
  private:
+  //! Task, batch (miso::validate) and warm-start pointers: what plan() and candidates() need before proposing.
+  void check_inputs(const ProblemBatch<float>& problems, const float* ws_controls, const float* ws_states) const;
+
   PlannerOptions o_;
   TaskShape shape_;
   const InitializerEntry* entry_ = nullptr;

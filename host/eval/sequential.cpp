@@ -41,6 +41,7 @@ EpisodeLog run_episode(const SequentialOptions& o, const Planner& planner, int e
   auto env = host::make_environment(o.task, log.seed, o.plant);
   std::vector<double> x0(NX), ref((H + 1) * NX), ws_u(H * NU), ws_x((H + 1) * NX);
   std::vector<double> sol_u(H * NU), sol_x((H + 1) * NX);
+  std::vector<float> wsu, wsx;
   ProblemBatch<float> pb;
   pb.task = o.task;
   pb.B = 1;
@@ -53,7 +54,8 @@ EpisodeLog run_episode(const SequentialOptions& o, const Planner& planner, int e
     pb.ids[0] = step_stream_id(log.seed, s);
     pb.x0.assign(x0.begin(), x0.end());
     pb.reference.assign(ref.begin(), ref.end());
-    const std::vector<float> wsu(ws_u.begin(), ws_u.end()), wsx(ws_x.begin(), ws_x.end());
+    wsu.assign(ws_u.begin(), ws_u.end());  // the planner's float copies, their storage kept across steps
+    wsx.assign(ws_x.begin(), ws_x.end());
     const SolveResult<float> r = planner.plan(pb, wsu.data(), wsx.data());
     const float* u = r.selected_controls(0);
     const float* x = r.selected_states(0);

@@ -1,10 +1,12 @@
-// iLQR with trust region for one candidate on the device, one thread: a port of
-// miso/solvers/ilqr.hpp (the reference; tests/cuda/solvers_test.cpp compares the two). Same
-// recursion, term for term (see the reference's comment for the math); plain arrays. nvcc only.
+// iLQR with trust region for one candidate on the device. One thread: the CPU's own iterations
+// (kernels/solvers/ilqr.hpp, which miso/solvers/ilqr.hpp calls too) over per-thread arrays. One warp:
+// ilqr_solve_warp below, the same iterates up to the summation order. tests/cuda/solvers_test.cpp
+// compares both with the CPU. nvcc only.
 #pragma once
 
 #include "cuda/solvers/device_common.cuh"
 #include "cuda/solvers/device_options.h"
+#include "kernels/solvers/ilqr.hpp"
 
 namespace miso::cuda::dev {
 
@@ -16,102 +18,9 @@ MISO_DEV int ilqr_solve(const typename Task::Params& p, const IlqrOpt& opt, cons
   for (int i = 0; i < NX; ++i) q_tr[i] = S(opt.q_tr[i]);
   for (int j = 0; j < NU; ++j) r_tr[j] = S(opt.r_tr[j]);
   S K_all[H * NU * NX], kappa_all[H * NU], u_next[H * NU];
-
-  *cost = rollout<Task, S>(p, x0, ref, u, u, x);
-  const int iterations = opt.iterations > 1 ? opt.iterations : 1;
-  int done = 0;
-  while (done < iterations) {
-    S lx[NX], lxx[NX * NX], lu[NU], luu[NU * NU], lux[NU * NX], A[NX * NX], B[NX * NU];
-    S P[NX * NX], rho[NX];
-    Task::template terminal_cost_derivatives<S>(p, x + H * NX, ref + H * NX, lx, lxx);
-    for (int i = 0; i < NX * NX; ++i) P[i] = lxx[i] * S(0.5);
-    for (int i = 0; i < NX; ++i) { P[i * NX + i] += q_tr[i]; rho[i] = lx[i] * S(0.5); }
-    for (int k = H - 1; k >= 0; --k) {
-      const S* xk = x + k * NX;
-      const S* uk = u + k * NU;
-      Task::template linearize<S>(p, xk, uk, A, B);
-      Task::template stage_cost_derivatives<S>(p, k, xk, uk, ref + k * NX, lx, lu, lxx, luu, lux);
-      S Q[NX * NX], R[NU * NU], N[NU * NX], q[NX], r[NU];
-      for (int i = 0; i < NX * NX; ++i) Q[i] = lxx[i] * S(0.5);
-      for (int i = 0; i < NU * NU; ++i) R[i] = luu[i] * S(0.5);
-      for (int i = 0; i < NU * NX; ++i) N[i] = lux[i] * S(0.5);
-      for (int i = 0; i < NX; ++i) q[i] = lx[i] * S(0.5);
-      for (int j = 0; j < NU; ++j) r[j] = lu[j] * S(0.5);
-
-      S BtP[NU * NX], M[NU * NU], Minv[NU * NU];
-      mtm<NU, NX, NX, S>(B, P, BtP);
-      mm<NU, NX, NU, S>(BtP, B, M);
-      for (int i = 0; i < NU * NU; ++i) M[i] = R[i] + M[i];
-      for (int j = 0; j < NU; ++j) M[j * NU + j] += r_tr[j];
-      inverse<NU, S>(M, Minv);
-      // K = -Minv (BtP A + N), kappa = -Minv (r + B^T rho)
-      S G[NU * NX], g[NU], Kk[NU * NX], kap[NU];
-      mm<NU, NX, NX, S>(BtP, A, G);
-      for (int i = 0; i < NU * NX; ++i) G[i] += N[i];
-      mtv<NX, NU, S>(B, rho, g);
-      for (int j = 0; j < NU; ++j) g[j] = r[j] + g[j];
-      mm<NU, NU, NX, S>(Minv, G, Kk);
-      mv<NU, NU, S>(Minv, g, kap);
-      for (int i = 0; i < NU * NX; ++i) Kk[i] = -Kk[i];
-      for (int j = 0; j < NU; ++j) kap[j] = -kap[j];
-      S Acl[NX * NX];
-      mm<NX, NU, NX, S>(B, Kk, Acl);
-      for (int i = 0; i < NX * NX; ++i) Acl[i] = A[i] + Acl[i];
-
-      // P <- Q + Q_tr + K^T R K + K^T R_tr K + Acl^T P Acl + K^T N + N^T K
-      S RK[NU * NX], KtRK[NX * NX], PAcl[NX * NX], AclPAcl[NX * NX], KtN[NX * NX], NtK[NX * NX];
-      mm<NU, NU, NX, S>(R, Kk, RK);
-      mtm<NX, NU, NX, S>(Kk, RK, KtRK);
-      mm<NX, NX, NX, S>(P, Acl, PAcl);
-      mtm<NX, NX, NX, S>(Acl, PAcl, AclPAcl);
-      mtm<NX, NU, NX, S>(Kk, N, KtN);
-      mtm<NX, NU, NX, S>(N, Kk, NtK);
-      // rho <- q + K^T (R kappa + r) + K^T R_tr kappa + N^T kappa + Acl^T P B kappa + Acl^T rho
-      S Rk[NU], t1[NX], trk[NU], t2[NX], t3[NX], Bk[NX], PBk[NX], t4[NX], t5[NX];
-      mv<NU, NU, S>(R, kap, Rk);
-      for (int j = 0; j < NU; ++j) { Rk[j] = Rk[j] + r[j]; trk[j] = r_tr[j] * kap[j]; }
-      mtv<NU, NX, S>(Kk, Rk, t1);
-      mtv<NU, NX, S>(Kk, trk, t2);
-      mtv<NU, NX, S>(N, kap, t3);
-      mv<NX, NU, S>(B, kap, Bk);
-      mv<NX, NX, S>(P, Bk, PBk);
-      mtv<NX, NX, S>(Acl, PBk, t4);
-      mtv<NX, NX, S>(Acl, rho, t5);
-      for (int i = 0; i < NX * NX; ++i) {
-        const int a = i / NX, b = i % NX;
-        S ktrk = S(0);
-        for (int j = 0; j < NU; ++j) ktrk += Kk[j * NX + a] * r_tr[j] * Kk[j * NX + b];
-        S v = Q[i] + (a == b ? q_tr[a] : S(0));
-        P[i] = ((((v + KtRK[i]) + ktrk) + AclPAcl[i]) + KtN[i]) + NtK[i];
-      }
-      for (int i = 0; i < NX; ++i) rho[i] = ((((q[i] + t1[i]) + t2[i]) + t3[i]) + t4[i]) + t5[i];
-      for (int i = 0; i < NU * NX; ++i) K_all[k * NU * NX + i] = Kk[i];
-      for (int j = 0; j < NU; ++j) kappa_all[k * NU + j] = kap[j];
-    }
-
-    S dz[NX], z_pert[NX], z_pert_next[NX];
-    for (int i = 0; i < NX; ++i) dz[i] = S(0);
-    for (int k = 0; k < H; ++k) {
-      S du[NU], u_pert[NU];
-      mv<NU, NX, S>(K_all + k * NU * NX, dz, du);
-      for (int j = 0; j < NU; ++j) u_pert[j] = u[k * NU + j] + (du[j] + kappa_all[k * NU + j]);
-      for (int i = 0; i < NX; ++i) {
-        z_pert[i] = x[k * NX + i] + dz[i];
-        if (Task::is_angle(i)) z_pert[i] = km::wrap_angle(z_pert[i]);
-      }
-      Task::template step<S>(p, z_pert, u_pert, z_pert_next, u_next + k * NU);
-      Task::template state_diff<S>(p, z_pert_next, x + (k + 1) * NX, dz);
-    }
-    *cost = rollout<Task, S>(p, x0, ref, u_next, u, x);
-    ++done;
-    if (deadline.passed()) break;
-  }
-  return done;
+  return ::miso::contract::ilqr_iterations<Task, S>(p, q_tr, r_tr, opt.iterations, deadline, x0, ref, u, x, cost, K_all,
+                                                    kappa_all, u_next);
 }
-
-}  // namespace miso::cuda::dev
-
-namespace miso::cuda::dev {
 
 //! Shared memory of one warp's iLQR (S elements), see ilqr_solve_warp.
 template <class Task, class S>

@@ -1,8 +1,10 @@
 // iLQR with a trust region on the host, for any task of kernels/tasks/task_concept.hpp: nuPlan's
 // ILQRSolver (LQR backward recursion, full-step policy update with re-simulation) run as MISO's
-// run_ilqr loop, no convergence exit (spec/reference.md §7.3). This is the CPU reference a CUDA iLQR
-// must agree with; tests/host/solvers/ilqr_test.cpp holds it to nuPlan's own iterates
-// (fixtures/driving_ilqr.json) and to a dense KKT solve of LQ problems.
+// run_ilqr loop, no convergence exit (spec/reference.md §7.3). The iterations themselves are
+// kernels/solvers/ilqr.hpp, which the GPU one-thread kernel runs too (plain unrolled arrays: 3x faster here
+// than fixed-size Eigen products of size 5); this file checks the options and holds the
+// scratch. tests/host/solvers/ilqr_test.cpp holds it to nuPlan's own iterates (fixtures/driving_ilqr.json) and
+// to a dense KKT solve of LQ problems.
 #pragma once
 
 #include <Eigen/Dense>
@@ -11,18 +13,13 @@
 #include <vector>
 
 #include "miso/solvers/common.hpp"
-#include "kernels/common/math.hpp"
+#include "kernels/solvers/ilqr.hpp"
 #include "miso/error.hpp"
 #include "miso/options.hpp"
 
 namespace miso::host {
 
 namespace ilqr_detail {
-
-//! A row-major R x C Eigen matrix over the task's flat arrays (a column vector is stored the same
-//! either way, and Eigen only accepts it as column-major).
-template <class S, int R, int C>
-using RowMajorMat = Eigen::Matrix<S, R, C, (C == 1 && R != 1) ? Eigen::ColMajor : Eigen::RowMajor>;
 
 //! The diagonal of a trust-region weight matrix: the given entries, or all ones where empty
 //! (nuPlan's ilqr_tracker.yaml). The length was checked by miso::validate(IlqrOptions).
@@ -56,96 +53,18 @@ template <class Task, class S>
 int ilqr_solve(const typename Task::Params& p, const miso::IlqrOptions& opt, const CandidateContext& ctx,
                const S* x0 /*(NX)*/, const S* ref /*((H+1),NX)*/, S* u /*(H,NU)*/, S* x /*((H+1),NX)*/, S* cost) {
   constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
-  using MatXX = Eigen::Matrix<S, NX, NX>;
-  using MatUU = Eigen::Matrix<S, NU, NU>;
-  using MatUX = Eigen::Matrix<S, NU, NX>;
-  using MatXU = Eigen::Matrix<S, NX, NU>;
-  using VecX = Eigen::Matrix<S, NX, 1>;
-  using VecU = Eigen::Matrix<S, NU, 1>;
-  using ilqr_detail::RowMajorMat;
-
   MISO_CHECK(x0 && ref && u && x && cost, "ilqr_solve: null pointer argument");
   {
     miso::IlqrOptions checked = opt;  // the trust regions as miso::validate checks them; this solver runs
     checked.iterations = std::max(1, opt.iterations);  // max(1, iterations), so 0 is accepted here
     miso::validate(checked, NX, NU);
   }
-  const VecX q_tr = ilqr_detail::trust_region_diagonal<S, NX>(opt.state_trust_region);
-  const VecU r_tr = ilqr_detail::trust_region_diagonal<S, NU>(opt.input_trust_region);
-  const MatXX Q_tr = q_tr.asDiagonal();
-  const MatUU R_tr = r_tr.asDiagonal();
-
-  // One allocation carved into the policy (K_k, kappa_k per step, row-major) and the next inputs.
-  std::vector<S> work(static_cast<size_t>(H) * (NU * NX + NU + NU));
-  S* K_all = work.data();                    // (H,NU,NX)
-  S* kappa_all = K_all + H * NU * NX;        // (H,NU)
-  S* u_next = kappa_all + H * NU;            // (H,NU)
-
-  // The iterate is always a forward simulation: clipping and the applied-rate rewrite go into u.
-  *cost = rollout<Task, S>(p, x0, ref, u, u, x);
-
-  const int iterations = std::max(1, opt.iterations);
-  int done = 0;
-  while (done < iterations) {
-    // LQR backward recursion about the current iterate (x, u).
-    S lx[NX], lxx[NX * NX], lu[NU], luu[NU * NU], lux[NU * NX], A_raw[NX * NX], B_raw[NX * NU];
-    Task::template terminal_cost_derivatives<S>(p, x + H * NX, ref + H * NX, lx, lxx);
-    MatXX P = MatXX(Eigen::Map<const RowMajorMat<S, NX, NX>>(lxx)) * S(0.5) + Q_tr;
-    VecX rho = Eigen::Map<const VecX>(lx) * S(0.5);
-    for (int k = H - 1; k >= 0; --k) {
-      const S* xk = x + k * NX;
-      const S* uk = u + k * NU;
-      Task::template linearize<S>(p, xk, uk, A_raw, B_raw);
-      Task::template stage_cost_derivatives<S>(p, k, xk, uk, ref + k * NX, lx, lu, lxx, luu, lux);
-      const MatXX A = Eigen::Map<const RowMajorMat<S, NX, NX>>(A_raw);
-      const MatXU B = Eigen::Map<const RowMajorMat<S, NX, NU>>(B_raw);
-      const MatXX Q = MatXX(Eigen::Map<const RowMajorMat<S, NX, NX>>(lxx)) * S(0.5);
-      const MatUU R = MatUU(Eigen::Map<const RowMajorMat<S, NU, NU>>(luu)) * S(0.5);
-      const MatUX N = MatUX(Eigen::Map<const RowMajorMat<S, NU, NX>>(lux)) * S(0.5);
-      const VecX q = Eigen::Map<const VecX>(lx) * S(0.5);
-      const VecU r = Eigen::Map<const VecU>(lu) * S(0.5);
-
-      const MatUX BtP = B.transpose() * P;
-      const MatUU M = R + R_tr + BtP * B;
-      // nuPlan inverts M explicitly (np.linalg.inv); R_tr > 0 keeps it invertible for PSD P.
-      const MatUU M_inv = M.inverse();
-      const MatUX K = -M_inv * (BtP * A + N);
-      const VecU kappa = -M_inv * (r + B.transpose() * rho);
-      const MatXX A_cl = A + B * K;
-      const MatXX P_prior = Q + Q_tr + K.transpose() * R * K + K.transpose() * R_tr * K +
-                            A_cl.transpose() * P * A_cl + K.transpose() * N + N.transpose() * K;
-      const VecX rho_prior = q + K.transpose() * (R * kappa + r) + K.transpose() * R_tr * kappa +
-                             N.transpose() * kappa + A_cl.transpose() * P * B * kappa + A_cl.transpose() * rho;
-      P = P_prior;
-      rho = rho_prior;
-      Eigen::Map<RowMajorMat<S, NU, NX>>(K_all + k * NU * NX) = K;
-      Eigen::Map<VecU>(kappa_all + k * NU) = kappa;
-    }
-
-    // Full-step policy update through the nonlinear model: the perturbed state is re-simulated
-    // (with clipping), so u_next holds applied inputs and dz tracks the true deviation.
-    S dz[NX], z_pert[NX], z_pert_next[NX];
-    for (int i = 0; i < NX; ++i) dz[i] = S(0);
-    for (int k = 0; k < H; ++k) {
-      const VecU du = Eigen::Map<const RowMajorMat<S, NU, NX>>(K_all + k * NU * NX) * Eigen::Map<const VecX>(dz) +
-                      Eigen::Map<const VecU>(kappa_all + k * NU);
-      S u_pert[NU];
-      for (int j = 0; j < NU; ++j) u_pert[j] = u[k * NU + j] + du(j);
-      for (int i = 0; i < NX; ++i) {
-        z_pert[i] = x[k * NX + i] + dz[i];
-        if (Task::is_angle(i)) z_pert[i] = km::wrap_angle(z_pert[i]);
-      }
-      Task::template step<S>(p, z_pert, u_pert, z_pert_next, u_next + k * NU);
-      Task::template state_diff<S>(p, z_pert_next, x + (k + 1) * NX, dz);
-    }
-
-    // The new iterate is the clean forward simulation of the new inputs from x0 (as nuPlan's
-    // _run_forward_dynamics), not the perturbed states above, which differ by rounding.
-    *cost = rollout<Task, S>(p, x0, ref, u_next, u, x);
-    ++done;
-    if (ctx.deadline.passed()) break;
-  }
-  return done;
+  const Eigen::Matrix<S, NX, 1> q_tr = ilqr_detail::trust_region_diagonal<S, NX>(opt.state_trust_region);
+  const Eigen::Matrix<S, NU, 1> r_tr = ilqr_detail::trust_region_diagonal<S, NU>(opt.input_trust_region);
+  // The policy (K_k, kappa_k per step, row-major) and the next inputs: a few KB, on the stack.
+  S K_all[H * NU * NX], kappa_all[H * NU], u_next[H * NU];
+  return contract::ilqr_iterations<Task, S>(p, q_tr.data(), r_tr.data(), opt.iterations, ctx.deadline, x0, ref, u, x,
+                                            cost, K_all, kappa_all, u_next);
 }
 
 }  // namespace miso::host

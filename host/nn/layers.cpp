@@ -1,8 +1,9 @@
 // Reference implementations of the Transformer's layers; see layers.hpp.
 // Threading is ours, not Eigen's: Eigen's own GEMM threading (which starts a team for products as
 // small as 40 x 64 x 192 and costs milliseconds on a loaded 2-core machine) is off in this file, and
-// large products are split by rows of the output across the OpenMP team. The split depends only on
-// the sizes and the team size, so results are reproducible.
+// large products are split by rows of the output into parts run on miso::parallel_chunks (the pool
+// with no team barrier, miso/parallel.hpp). The split depends only on the sizes and the thread
+// count, never on which thread runs a part, so results are reproducible.
 //
 // The forward is batch-invariant: a row's outputs are the same bits whatever the batch size, the
 // row's position in the batch, the thread that computes it or the address of its data. Eigen's
@@ -17,14 +18,13 @@
 #define EIGEN_DONT_PARALLELIZE
 #include "host/nn/layers.hpp"
 
-#include <omp.h>
-
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 #include <vector>
 
 #include "kernels/common/dropout.hpp"
+#include "miso/parallel.hpp"
 
 namespace miso::nn {
 
@@ -38,11 +38,30 @@ using Stride = Eigen::OuterStride<>;
 template <class S> using SMap = Eigen::Map<MatR<S>, 0, Stride>;
 template <class S> using CSMap = Eigen::Map<const MatR<S>, 0, Stride>;
 
-// Team size for a product with `rows` output rows and `work` multiply-adds: serial when small.
+// Parts of a product with `rows` output rows and `work` multiply-adds: one (serial) when small.
 int team_size(int64_t rows, double work) {
   if (work < 2e6 || rows < 16) return 1;
-  return std::max(1, std::min<int>(omp_get_max_threads(), static_cast<int>(rows / 8)));
+  return std::max(1, std::min<int>(miso::parallel_threads(), static_cast<int>(rows / 8)));
 }
+// Parts of a forward product (rows independent): 8-row blocks, at most four per thread, above the
+// same size as team_size (smaller products lost on 2 threads, idle, in bench/results/
+// 2026-12-18_cpu_parallel_pool.md: a B = 1 forward of 40 rows took 1.23 ms on 2 threads vs 1.04 on 1).
+int forward_parts(int64_t rows, double work) {
+  const int threads = miso::parallel_threads();
+  if (threads == 1 || work < 2e6 || rows < 16) return 1;
+  return static_cast<int>(std::min<int64_t>((rows + 7) / 8, 4 * threads));
+}
+// body(begin, end) over [0, n) in `parts` contiguous ranges, shared on the pool when parts > 1.
+template <class Body>
+void for_ranges(int64_t n, int parts, const Body& body) {
+  if (parts <= 1 || n <= 1) {
+    body(int64_t(0), n);
+    return;
+  }
+  miso::parallel_chunks(parts, [&](int64_t i) { body(n * i / parts, n * (i + 1) / parts); });
+}
+// The parts of an elementwise or row loop: the threads when `big`, else one.
+int parts_if(bool big) { return big ? miso::parallel_threads() : 1; }
 // [begin, end) of part i of n over `rows` rows, in multiples of 8 rows.
 void split(int64_t rows, int i, int n, int64_t* begin, int64_t* end) {
   const int64_t blocks = (rows + 7) / 8;
@@ -149,11 +168,13 @@ void linear_forward(S* out, const S* inp, const S* w, const S* b, int N, int IC,
   if (N <= 0) return;
   const std::vector<S> wt = pack_transposed(w, OC, IC);
   const int ocp = padded<S>(OC);
-  const int nt = team_size(N, double(N) * IC * OC);
-#pragma omp parallel num_threads(nt) if (nt > 1)
-  {
+  // Rows are independent (the product is batch-invariant), so the forward splits finer than the
+  // backward: blocks of 8 rows claimed one by one, so that the caller takes the blocks of a worker
+  // the OS has not scheduled.
+  const int nt = forward_parts(N, double(N) * IC * OC);
+  miso::parallel_chunks(nt, [&](int64_t part) {
     int64_t r0, r1;
-    split(N, omp_get_thread_num(), omp_get_num_threads(), &r0, &r1);
+    split(N, static_cast<int>(part), nt, &r0, &r1);
     // Blocks of rows through a padded buffer (out has OC columns, the kernel writes whole packets).
     constexpr int64_t kRows = 64;
     std::vector<S> buf(static_cast<size_t>(std::min<int64_t>(kRows, std::max<int64_t>(r1 - r0, 0))) * ocp);
@@ -167,15 +188,14 @@ void linear_forward(S* out, const S* inp, const S* w, const S* b, int N, int IC,
         else std::copy(acc, acc + OC, y);
       }
     }
-  }
+  });
 }
 
 template <class S>
 void linear_backward(S* dinp, S* dw, S* db, const S* dout, const S* inp, const S* w, int N, int IC, int OC, GradientMode mode) {
   const int nt = team_size(N, double(N) * IC * OC);
-#pragma omp parallel num_threads(nt) if (nt > 1)
-  {
-    const int i = omp_get_thread_num(), n = omp_get_num_threads();
+  miso::parallel_chunks(nt, [&](int64_t part) {
+    const int i = static_cast<int>(part), n = nt;
     int64_t r0, r1;
     // dinp: rows of the batch
     split(N, i, n, &r0, &r1);
@@ -192,52 +212,54 @@ void linear_backward(S* dinp, S* dw, S* db, const S* dout, const S* inp, const S
       }
       if (db) apply_grad(VecMap<S>(db + r0, r1 - r0), dY.colwise().sum().transpose(), mode);
     }
-  }
+  });
 }
 
 template <class S>
 void layernorm_forward(S* out, S* mean, S* rstd, const S* inp, const S* w, int N, int C) {
   const S eps = S(1e-5);
-#pragma omp parallel for schedule(static) if (N > 2048)
-  for (int i = 0; i < N; ++i) {
-    const S* x = inp + static_cast<int64_t>(i) * C;
-    S m = 0;
-    for (int c = 0; c < C; ++c) m += x[c];
-    m /= S(C);
-    S v = 0;
-    for (int c = 0; c < C; ++c) { const S d = x[c] - m; v += d * d; }
-    v /= S(C);
-    const S r = S(1) / std::sqrt(v + eps);
-    S* y = out + static_cast<int64_t>(i) * C;
-    for (int c = 0; c < C; ++c) y[c] = (x[c] - m) * r * w[c];
-    mean[i] = m;
-    rstd[i] = r;
-  }
+  for_ranges(N, parts_if(N > 2048), [&](int64_t i0, int64_t i1) {
+    for (int64_t i = i0; i < i1; ++i) {
+      const S* x = inp + static_cast<int64_t>(i) * C;
+      S m = 0;
+      for (int c = 0; c < C; ++c) m += x[c];
+      m /= S(C);
+      S v = 0;
+      for (int c = 0; c < C; ++c) { const S d = x[c] - m; v += d * d; }
+      v /= S(C);
+      const S r = S(1) / std::sqrt(v + eps);
+      S* y = out + static_cast<int64_t>(i) * C;
+      for (int c = 0; c < C; ++c) y[c] = (x[c] - m) * r * w[c];
+      mean[i] = m;
+      rstd[i] = r;
+    }
+  });
 }
 
 template <class S>
 void layernorm_backward(S* dinp, S* dw, const S* dout, const S* inp, const S* w, const S* mean, const S* rstd, int N, int C,
                         GradientMode mode) {
-#pragma omp parallel for schedule(static) if (N > 2048)
-  for (int i = 0; i < N; ++i) {
-    const S* x = inp + static_cast<int64_t>(i) * C;
-    const S* dy = dout + static_cast<int64_t>(i) * C;
-    S* dx = dinp + static_cast<int64_t>(i) * C;
-    const S m = mean[i], r = rstd[i];
-    // dnorm = dy * w; dx = r * (dnorm - mean(dnorm) - xhat * mean(dnorm * xhat))
-    S a = 0, b = 0;
-    for (int c = 0; c < C; ++c) {
-      const S xhat = (x[c] - m) * r, dn = dy[c] * w[c];
-      a += dn;
-      b += dn * xhat;
+  for_ranges(N, parts_if(N > 2048), [&](int64_t i0, int64_t i1) {
+    for (int64_t i = i0; i < i1; ++i) {
+      const S* x = inp + static_cast<int64_t>(i) * C;
+      const S* dy = dout + static_cast<int64_t>(i) * C;
+      S* dx = dinp + static_cast<int64_t>(i) * C;
+      const S m = mean[i], r = rstd[i];
+      // dnorm = dy * w; dx = r * (dnorm - mean(dnorm) - xhat * mean(dnorm * xhat))
+      S a = 0, b = 0;
+      for (int c = 0; c < C; ++c) {
+        const S xhat = (x[c] - m) * r, dn = dy[c] * w[c];
+        a += dn;
+        b += dn * xhat;
+      }
+      a /= S(C);
+      b /= S(C);
+      for (int c = 0; c < C; ++c) {
+        const S xhat = (x[c] - m) * r;
+        dx[c] += r * (dy[c] * w[c] - a - xhat * b);
+      }
     }
-    a /= S(C);
-    b /= S(C);
-    for (int c = 0; c < C; ++c) {
-      const S xhat = (x[c] - m) * r;
-      dx[c] += r * (dy[c] * w[c] - a - xhat * b);
-    }
-  }
+  });
   if (mode == GradientMode::Ignore) return;
   // Parameter gradient: a serial sum over rows in a fixed order (deterministic).
   Eigen::Matrix<S, Eigen::Dynamic, 1> g = Eigen::Matrix<S, Eigen::Dynamic, 1>::Zero(C);
@@ -252,19 +274,21 @@ void layernorm_backward(S* dinp, S* dw, const S* dout, const S* inp, const S* w,
 template <class S>
 void gelu_forward(S* out, const S* inp, int64_t n) {
   const S k = S(0.70710678118654752440);
-#pragma omp parallel for schedule(static) if (n > 262144)
-  for (int64_t i = 0; i < n; ++i) out[i] = S(0.5) * inp[i] * (S(1) + std::erf(inp[i] * k));
+  for_ranges(n, parts_if(n > 262144), [&](int64_t i0, int64_t i1) {
+    for (int64_t i = i0; i < i1; ++i) out[i] = S(0.5) * inp[i] * (S(1) + std::erf(inp[i] * k));
+  });
 }
 
 template <class S>
 void gelu_backward(S* dinp, const S* inp, const S* dout, int64_t n) {
   const S k = S(0.70710678118654752440), c = S(0.39894228040143267794);  // 1/sqrt(2), 1/sqrt(2 pi)
-#pragma omp parallel for schedule(static) if (n > 262144)
-  for (int64_t i = 0; i < n; ++i) {
-    const S x = inp[i];
-    const S d = S(0.5) * (S(1) + std::erf(x * k)) + x * c * std::exp(S(-0.5) * x * x);
-    dinp[i] += d * dout[i];
-  }
+  for_ranges(n, parts_if(n > 262144), [&](int64_t i0, int64_t i1) {
+    for (int64_t i = i0; i < i1; ++i) {
+      const S x = inp[i];
+      const S d = S(0.5) * (S(1) + std::erf(x * k)) + x * c * std::exp(S(-0.5) * x * x);
+      dinp[i] += d * dout[i];
+    }
+  });
 }
 
 template <class S>
@@ -273,14 +297,12 @@ void attention_forward(S* out, S* att, const S* qkv, const S* att_mask, int B, i
   constexpr int PS = kPacket<S>;
   const int hd = C / NH, Tp = padded<S>(T), hdp = padded<S>(hd);
   const S scale = S(1) / std::sqrt(S(hd));
-#pragma omp parallel if (B * NH > 1 && double(B) * T * T * C > 1e6)
-  {
-    // Per thread: K^T (hd, Tp), V (T, hdp), scores (T, Tp), masked probabilities (T, Tp), y (T, hdp),
+  for_ranges(B * NH, parts_if(B * NH > 1 && double(B) * T * T * C > 1e6), [&](int64_t bh0, int64_t bh1) {
+    // Per part: K^T (hd, Tp), V (T, hdp), scores (T, Tp), masked probabilities (T, Tp), y (T, hdp),
     // padded to whole packets.
     std::vector<S> kt(static_cast<size_t>(hd) * Tp, S(0)), v(static_cast<size_t>(T) * hdp, S(0)),
         sc(static_cast<size_t>(T) * Tp, S(0)), pm(static_cast<size_t>(T) * Tp, S(0)), y(static_cast<size_t>(T) * hdp);
-#pragma omp for schedule(static)
-    for (int bh = 0; bh < B * NH; ++bh) {
+    for (int bh = static_cast<int>(bh0); bh < bh1; ++bh) {
       const int b = bh / NH, h = bh % NH;
       const S* base = qkv + static_cast<int64_t>(b) * T * 3 * C;
       const S* Q = base + h * hd;
@@ -316,55 +338,58 @@ void attention_forward(S* out, S* att, const S* qkv, const S* att_mask, int B, i
       S* Y = out + static_cast<int64_t>(b) * T * C + h * hd;
       for (int i = 0; i < T; ++i) std::copy(y.data() + static_cast<size_t>(i) * hdp, y.data() + static_cast<size_t>(i) * hdp + hd, Y + static_cast<int64_t>(i) * C);
     }
-  }
+  });
 }
 
 template <class S>
 void attention_backward(S* dqkv, const S* dout, const S* qkv, const S* att, const S* att_mask, int B, int T, int C, int NH) {
   const int hd = C / NH;
   const S scale = S(1) / std::sqrt(S(hd));
-#pragma omp parallel for schedule(static) if (B * NH > 1 && double(B) * T * T * C > 1e6)
-  for (int bh = 0; bh < B * NH; ++bh) {
-    const int b = bh / NH, h = bh % NH;
-    const S* base = qkv + static_cast<int64_t>(b) * T * 3 * C;
-    S* dbase = dqkv + static_cast<int64_t>(b) * T * 3 * C;
-    CSMap<S> Q(base + h * hd, T, hd, Stride(3 * C)), K(base + C + h * hd, T, hd, Stride(3 * C)),
-        V(base + 2 * C + h * hd, T, hd, Stride(3 * C));
-    SMap<S> dQ(dbase + h * hd, T, hd, Stride(3 * C)), dK(dbase + C + h * hd, T, hd, Stride(3 * C)),
-        dV(dbase + 2 * C + h * hd, T, hd, Stride(3 * C));
-    CSMap<S> dY(dout + static_cast<int64_t>(b) * T * C + h * hd, T, hd, Stride(C));
-    CMap<S> P(att + static_cast<int64_t>(bh) * T * T, T, T);
-    MatR<S> dP = dY * V.transpose();  // gradient w.r.t. the (masked) probabilities
-    if (att_mask) {
-      CMap<S> M(att_mask + static_cast<int64_t>(bh) * T * T, T, T);
-      dV.noalias() += P.cwiseProduct(M).transpose() * dY;
-      dP = dP.cwiseProduct(M);
-    } else {
-      dV.noalias() += P.transpose() * dY;
+  for_ranges(B * NH, parts_if(B * NH > 1 && double(B) * T * T * C > 1e6), [&](int64_t bh0, int64_t bh1) {
+    for (int bh = static_cast<int>(bh0); bh < bh1; ++bh) {
+      const int b = bh / NH, h = bh % NH;
+      const S* base = qkv + static_cast<int64_t>(b) * T * 3 * C;
+      S* dbase = dqkv + static_cast<int64_t>(b) * T * 3 * C;
+      CSMap<S> Q(base + h * hd, T, hd, Stride(3 * C)), K(base + C + h * hd, T, hd, Stride(3 * C)),
+          V(base + 2 * C + h * hd, T, hd, Stride(3 * C));
+      SMap<S> dQ(dbase + h * hd, T, hd, Stride(3 * C)), dK(dbase + C + h * hd, T, hd, Stride(3 * C)),
+          dV(dbase + 2 * C + h * hd, T, hd, Stride(3 * C));
+      CSMap<S> dY(dout + static_cast<int64_t>(b) * T * C + h * hd, T, hd, Stride(C));
+      CMap<S> P(att + static_cast<int64_t>(bh) * T * T, T, T);
+      MatR<S> dP = dY * V.transpose();  // gradient w.r.t. the (masked) probabilities
+      if (att_mask) {
+        CMap<S> M(att_mask + static_cast<int64_t>(bh) * T * T, T, T);
+        dV.noalias() += P.cwiseProduct(M).transpose() * dY;
+        dP = dP.cwiseProduct(M);
+      } else {
+        dV.noalias() += P.transpose() * dY;
+      }
+      // softmax backward, row by row: dS = P * (dP - sum(dP * P))
+      for (int i = 0; i < T; ++i) {
+        const S dot = dP.row(i).dot(P.row(i));
+        dP.row(i) = P.row(i).cwiseProduct((dP.row(i).array() - dot).matrix());
+      }
+      dQ.noalias() += (dP * K) * scale;
+      dK.noalias() += (dP.transpose() * Q) * scale;
     }
-    // softmax backward, row by row: dS = P * (dP - sum(dP * P))
-    for (int i = 0; i < T; ++i) {
-      const S dot = dP.row(i).dot(P.row(i));
-      dP.row(i) = P.row(i).cwiseProduct((dP.row(i).array() - dot).matrix());
-    }
-    dQ.noalias() += (dP * K) * scale;
-    dK.noalias() += (dP.transpose() * Q) * scale;
-  }
+  });
 }
 
 template <class S>
 void dropout_mask(S* mask, int64_t n, double p, uint64_t seed, uint32_t stream, uint32_t site, int64_t first) {
   const S keep = S(1.0 / (1.0 - p));
   const PhiloxKey key{{static_cast<uint32_t>(seed), static_cast<uint32_t>(seed >> 32)}};
-#pragma omp parallel for schedule(static) if (n > 262144)
-  for (int64_t j = first / 4; j < (first + n + 3) / 4; ++j) {
-    S v[4];
-    dropout_counter(key, stream, site, j, p, keep, v);
-    for (int q = 0; q < 4; ++q) {
-      const int64_t i = 4 * j + q - first;
-      if (i >= 0 && i < n) mask[i] = v[q];
+  const int64_t j0 = first / 4, j1 = (first + n + 3) / 4;
+  for_ranges(j1 - j0, parts_if(n > 262144), [&](int64_t a, int64_t b) {
+    for (int64_t j = j0 + a; j < j0 + b; ++j) {
+      S v[4];
+      dropout_counter(key, stream, site, j, p, keep, v);
+      for (int q = 0; q < 4; ++q) {
+        const int64_t i = 4 * j + q - first;
+        if (i >= 0 && i < n) mask[i] = v[q];
+      }
     }
-  }
+  });
 }
 
 template <class S>

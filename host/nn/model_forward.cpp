@@ -7,22 +7,22 @@
 
 #include "host/nn/transformer.hpp"
 #include "miso/nn/model.hpp"
+#include "miso/parallel.hpp"
 
 namespace miso::nn {
 
 void model_forward(const Model& model, const float* src, int B, float* out) {
   const TransformerConfig& c = model.config;
   const int T = c.src_len, KD = c.K * c.out_dim, M = static_cast<int>(model.members.size());
-  // Ensembles: one member per thread (each member's own layers then run serially).
-#pragma omp parallel for schedule(static) if (M > 1)
-  for (int m = 0; m < M; ++m) {
+  // Ensembles: the members shared out whole (each member's own layers then run serially).
+  miso::parallel_chunks(M, [&](int64_t m) {
     TransformerContext<float> ctx;
     std::vector<float> part(static_cast<size_t>(B) * T * KD);
     transformer_forward(c, model.members[m].data(), src, B, part.data(), ctx);
     for (int bt = 0; bt < B * T; ++bt)
       std::copy(part.begin() + static_cast<std::ptrdiff_t>(bt) * KD, part.begin() + static_cast<std::ptrdiff_t>(bt + 1) * KD,
                 out + (static_cast<size_t>(bt) * M + m) * KD);
-  }
+  });
 }
 
 }  // namespace miso::nn

@@ -19,6 +19,7 @@
 #include "miso/solvers/common.hpp"
 #include "kernels/tasks/violation.hpp"
 #include "miso/environment.hpp"
+#include "miso/parallel.hpp"
 #include "miso/task_registry.hpp"
 
 namespace miso {
@@ -63,14 +64,12 @@ template <class Task, class S>
 void task_rollout(const ProblemBatch<S>& pb, const S* candidates, int K, S* states, S* costs) {
   constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
   const typename Task::Params p{};
-  const long long n = static_cast<long long>(pb.B) * K;
-#pragma omp parallel for schedule(static)
-  for (long long i = 0; i < n; ++i) {
-    const long long b = i / K;
+  parallel_for(static_cast<int64_t>(pb.B) * K, [&](int64_t i) {
+    const int64_t b = i / K;
     S ua[H * NU];
     costs[i] = host::rollout<Task, S>(p, pb.x0.data() + b * NX, pb.reference.data() + b * (H + 1) * NX,
                                       candidates + i * H * NU, ua, states + i * (H + 1) * NX);
-  }
+  });
 }
 
 // The previous solution shifted one step, zero-padded; Resimulate rolls the shifted controls out

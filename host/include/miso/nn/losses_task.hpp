@@ -1,6 +1,6 @@
 // The MISO losses for one task type (declared in miso/nn/losses.hpp); a header so that
 // miso::register_task<Task>() (miso/register_task.hpp) instantiates it for any task. Per problem b
-// (in parallel): per-candidate control and state losses with their gradients, the K x K pairwise
+// (in parallel, miso::parallel_for): per-candidate control and state losses with their gradients, the K x K pairwise
 // distances, the selection, then the weighted gradient.
 #pragma once
 
@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "miso/nn/losses.hpp"
+#include "miso/parallel.hpp"
 
 namespace miso::nn {
 
@@ -24,8 +25,7 @@ LossTerms miso_loss_task(const typename Task::Params& params, LossKind kind, con
   if (du) std::fill(du, du + static_cast<size_t>(B) * T * K * NU, S(0));
   auto U = [&](int b, int t, int k, int d) -> const S& { return u[((static_cast<size_t>(b) * T + t) * K + k) * NU + d]; };
 
-#pragma omp parallel for schedule(static) if (B > 1 && B * K > 64)
-  for (int b = 0; b < B; ++b) {
+  auto per_problem = [&](int b) {
     std::vector<S> gc(static_cast<size_t>(K) * T * NU), gs(gc.size(), S(0));  // dL_ctrl/du, dL_state/du per k
     std::vector<S> dist(static_cast<size_t>(K) * K, S(0));
     const S* us = u_star + static_cast<size_t>(b) * T * NU;
@@ -107,7 +107,7 @@ LossTerms miso_loss_task(const typename Task::Params& params, LossKind kind, con
       }
       coef[o + best] = 1.0 / B;
     }
-    if (!du) continue;
+    if (!du) return;
     S* g = du + static_cast<size_t>(b) * T * K * NU;
     for (int k = 0; k < K; ++k) {
       const S c = S(coef[o + k]);
@@ -136,7 +136,8 @@ LossTerms miso_loss_task(const typename Task::Params& params, LossKind kind, con
         }
       }
     }
-  }
+  };
+  miso::parallel_for(B, [&](int64_t b) { per_problem(static_cast<int>(b)); });
   LossTerms r;
   for (size_t i = 0; i < Lc.size(); ++i) {
     r.total += coef[i] * (w.ctrl * Lc[i] + w.state * Ls[i] + (use_pd ? w.pd * Lp[i] : 0.0));

@@ -1,12 +1,12 @@
 // The CPU batch driver behind miso::solve, templated on the task: initial rollouts, Λ, optimizer
-// runs over B*K with OpenMP, divergence fallback. Each candidate is independent of the others, so
-// a batch equals its problems solved one by one, bit for bit.
+// runs over B*K on miso::parallel_for (miso/parallel.hpp: no team barrier to stall on a loaded
+// machine), divergence fallback. Each candidate is independent of the others, so a batch equals its
+// problems solved one by one, bit for bit.
 #pragma once
 
 #include <cmath>
 #include <algorithm>
 #include <cstring>
-#include <exception>
 #include <limits>
 
 #include "kernels/solvers/selection.hpp"
@@ -17,6 +17,7 @@
 #include "miso/solvers/mppi.hpp"
 #include "kernels/tasks/violation.hpp"
 #include "miso/error.hpp"
+#include "miso/parallel.hpp"
 #include "miso/solve.hpp"
 
 namespace miso::host {
@@ -81,8 +82,7 @@ SolveResult<S> solve_task(const typename Task::Params& p, const ProblemBatch<S>&
   if (!optimizer_info(o.optimizer).cpu) throw not_on_cpu(o.optimizer);
 
   // Initial rollouts: the candidates' own cost J, which single mode selects on and the fallback uses.
-#pragma omp parallel for schedule(static)
-  for (long long i = 0; i < static_cast<long long>(n); ++i) {
+  parallel_for(static_cast<int64_t>(n), [&](int64_t i) {
     const int b = static_cast<int>(i / K);
     S* u = r.controls.data() + i * H * NU;
     S* x = r.states.data() + i * (H + 1) * NX;
@@ -95,7 +95,7 @@ SolveResult<S> solve_task(const typename Task::Params& p, const ProblemBatch<S>&
       std::fill(x, x + (H + 1) * NX, S(0));
       r.diverged[i] = 1;
     }
-  }
+  });
 
   auto refine = [&](size_t i) {
     const int b = static_cast<int>(i / K), k = static_cast<int>(i % K);
@@ -118,28 +118,15 @@ SolveResult<S> solve_task(const typename Task::Params& p, const ProblemBatch<S>&
     }
   };
 
-  // An exception must not escape an OpenMP region (std::terminate): keep the first, rethrow after.
-  std::exception_ptr error;
-  auto guarded = [&](size_t i) {
-    try {
-      refine(i);
-    } catch (...) {
-#pragma omp critical(miso_solve_error)
-      if (!error) error = std::current_exception();
-    }
-  };
   auto ref_of = [&](int b) { return pb.reference.data() + static_cast<size_t>(b) * (H + 1) * NX; };
   if (mode == Mode::Multiple) {
-#pragma omp parallel for schedule(dynamic)
-    for (long long i = 0; i < static_cast<long long>(n); ++i) guarded(static_cast<size_t>(i));
-    if (error) std::rethrow_exception(error);
+    parallel_for(static_cast<int64_t>(n), [&](int64_t i) { refine(static_cast<size_t>(i)); });
     for (int b = 0; b < B; ++b) r.selected[b] = select_candidate<Task, S>(p, sel, r, ref_of(b), b);
   } else {
     for (int b = 0; b < B; ++b) r.selected[b] = select_candidate<Task, S>(p, sel, r, ref_of(b), b);
-#pragma omp parallel for schedule(dynamic)
-    for (int b = 0; b < B; ++b)
-      if (r.selected[b] >= 0) guarded(static_cast<size_t>(b) * K + r.selected[b]);
-    if (error) std::rethrow_exception(error);
+    parallel_for(B, [&](int64_t b) {
+      if (r.selected[b] >= 0) refine(static_cast<size_t>(b) * K + r.selected[b]);
+    });
   }
   for (int b = 0; b < B; ++b)
     MISO_CHECK(r.selected[b] >= 0, "problem ", b, ": no candidate has a finite cost (every rollout diverged)");

@@ -107,7 +107,9 @@ class Pool {
     bool woke = false;  // a worker had to be woken (so it may well come too late to help)
     {
       std::lock_guard<std::mutex> lk(mutex_);
-      while (static_cast<int>(workers_.size()) < threads - 1) workers_.emplace_back([this] { work(); });
+      // A new worker starts from the generation before this loop's, so that it takes part in it.
+      const uint64_t before = generation_.load(std::memory_order_relaxed);
+      while (static_cast<int>(workers_.size()) < threads - 1) workers_.emplace_back([this, before] { work(before); });
       workers_started_.store(static_cast<int>(workers_.size()), std::memory_order_relaxed);
       job_ = job;
       generation_.fetch_add(1, std::memory_order_release);
@@ -158,8 +160,7 @@ class Pool {
     backoff_until_.store((Clock::now() + pause).time_since_epoch().count(), std::memory_order_relaxed);
   }
 
-  void work() {
-    uint64_t seen = generation_.load(std::memory_order_acquire);
+  void work(uint64_t seen) {
     for (;;) {
       const auto t0 = Clock::now();
       // Polls with sched_yield, not a busy pause: on a core it shares with the caller (a loaded

@@ -22,3 +22,4 @@ add_executable(miso ${CMAKE_CURRENT_SOURCE_DIR}/miso_main.cpp)
 target_link_libraries(miso PRIVATE "$<LINK_LIBRARY:WHOLE_ARCHIVE,miso_tool>")
 
 add_subdirectory(examples/unicycle)
+add_subdirectory(examples/mppi_generic_cartpole)  # MPPI-Generic's cart-pole, H = 100 (issue #15 item 3)

@@ -19,7 +19,8 @@ namespace miso::cuda {
 //! Kernel versions (STYLE.md §2). thread_per_candidate: every solver, one thread owns a
 //! candidate. warp_per_candidate (every solver): one warp per candidate; MPPI's and CEM's lanes split
 //! the samples, iLQR's and box-DDP's lanes split the horizon (linearization) and the matrix elements
-//! of the backward recursion.
+//! of the backward recursion. MPPI with many samples and few candidates (>= 256 and <= 1024:
+//! cuda/solvers/mppi_block.h) runs one block of 256 threads per candidate in this version instead.
 enum class SolverImpl { thread_per_candidate, warp_per_candidate };
 const char* solver_impl_name(SolverImpl impl);
 //! Whether the optimizer table (miso/options.hpp: cuda_thread, cuda_warp) lists o in version impl.

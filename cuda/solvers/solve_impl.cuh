@@ -1,7 +1,8 @@
 // Kernels and launcher of the CUDA solve for one task (included by solve_<task>.cu, which
 // instantiate it): the device counterpart of miso/solvers/solve_task.hpp (the reference): initial
 // rollouts, Λ (argmin of J or J + β·violation, ties to the lowest index, non-finite never chosen),
-// refinement by box-DDP / MPPI / iLQR / CEM, divergence fallback. A new optimizer adds its cases to
+// refinement by box-DDP / MPPI / iLQR / CEM (MPPI with many samples and few candidates: a block per
+// candidate, cuda/solvers/mppi_block.h), divergence fallback. A new optimizer adds its cases to
 // refine_thread_kernel and launch_refine below (an optimizer missing here fails loudly). nvcc only.
 #pragma once
 
@@ -12,6 +13,7 @@
 #include "cuda/solvers/cem.cuh"
 #include "cuda/solvers/ilqr.cuh"
 #include "cuda/solvers/mppi.cuh"
+#include "cuda/solvers/mppi_block.cuh"
 #include "cuda/solvers/solve.h"
 #include "kernels/solvers/selection.hpp"
 #include "kernels/tasks/violation.hpp"
@@ -167,6 +169,33 @@ __global__ void refine_mppi_warp_kernel(typename Task::Params p, SolveView<S> v,
   if (lane == 0) store_refined<Task, S>(v, i, u, x, J, iters);
 }
 
+//! Block -> one candidate (warp_per_candidate, MPPI where mppi_block_kernel_used: many samples, few
+//! candidates): the block's threads split the samples (cuda/solvers/mppi_block.cuh); the iterate and
+//! its states in dynamic shared memory (layout: mppi_block_smem_bytes); thread 0 stores.
+template <class Task, class S>
+__global__ void __launch_bounds__(kMppiBlockThreads) refine_mppi_block_kernel(typename Task::Params p, SolveView<S> v,
+                                                                               dev::Options o, int single) {
+  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
+  extern __shared__ __align__(16) unsigned char mppi_block_smem[];
+  __shared__ int stop;
+  double* red = reinterpret_cast<double*>(mppi_block_smem);
+  double* part = red + kMppiBlockWarps;
+  S* u = reinterpret_cast<S*>(part + kMppiBlockWarps * H * NU);
+  S* x = u + H * NU;
+  int k = 0;
+  const long long i = item_candidate(v, blockIdx.x, single, &k);
+  if (i < 0) return;  // the whole block: Λ found no finite candidate for this problem
+  const long long b = i / v.K;
+  for (int j = threadIdx.x; j < H * NU; j += blockDim.x) u[j] = v.candidates[i * H * NU + j];
+  __syncthreads();
+  const dev::Deadline dl = dev::Deadline::after_ns(o.wall_ns);
+  S J = S(0);
+  const int iters = dev::mppi_solve_block<Task, S>(p, o.mppi, dl, v.ids[b], static_cast<uint32_t>(k), v.x0 + b * NX,
+                                                   v.ref + b * (H + 1) * NX, u, x, &J,
+                                                   v.mppi_total + i * o.mppi.samples, red, part, &stop);
+  if (threadIdx.x == 0) store_refined<Task, S>(v, i, u, x, J, iters);
+}
+
 //! Warp -> one candidate (warp_per_candidate, CEM): lanes split the samples; lane 0 stores. A kernel
 //! of its own, like refine_cem_thread_kernel.
 template <class Task, class S>
@@ -277,6 +306,13 @@ bool launch_refine(const typename Task::Params& p, const SolveView<S>& v, const 
     }
     case Optimizer::Mppi:
       if (!enqueue) return true;
+      if (mppi_block_kernel_used(o.mppi.samples, items, Task::NX, Task::NU, Task::H, sizeof(S))) {  // cuda/solvers/mppi_block.h
+        constexpr size_t smem = mppi_block_smem_bytes(Task::NX, Task::NU, Task::H, sizeof(S));
+        if (items > 0)
+          refine_mppi_block_kernel<Task, S><<<static_cast<unsigned>(items), kMppiBlockThreads, smem, stream>>>(p, v, o, single);
+        MISO_CUDA_CHECK_LAUNCH("refine_mppi_block_kernel");
+        return true;
+      }
       refine_mppi_warp_kernel<Task, S><<<blocks_for(items * 32, kBlock), kBlock, 0, stream>>>(p, v, o, single);
       MISO_CUDA_CHECK_LAUNCH("refine_mppi_warp_kernel");
       return true;

@@ -21,3 +21,6 @@ target_link_libraries(cuda_cem_test PRIVATE miso_cuda)
 # The MISO step on the GPU (cuda/planner/device_step.cu) against the CPU planner.
 miso_add_test(cuda_planner_test ${CMAKE_CURRENT_LIST_DIR}/planner_cuda_test.cpp)
 target_link_libraries(cuda_planner_test PRIVATE miso_cuda)
+# MPPI block per candidate (cuda/solvers/mppi_block.cuh: many samples, few candidates) against the CPU reference.
+miso_add_test(cuda_mppi_block_test ${CMAKE_CURRENT_LIST_DIR}/mppi_block_test.cpp)
+target_link_libraries(cuda_mppi_block_test PRIVATE miso_cuda)

@@ -1,13 +1,16 @@
 // Tests of miso/solvers/mppi.hpp against spec/reference.md §7.2 (pytorch_mppi): the λ → 0 and
 // λ → ∞ limits, a hand-computed two-sample toy update, the reacher's online (3) and oracle (50)
 // budgets, bounds on every task, multi-update and deadline behaviour, determinism and stream
-// independence. The noise is recomputed here straight from philox_normal with the index mapping
+// independence, and the sample loop on several OpenMP threads giving the one-thread bits. The noise is recomputed here straight from philox_normal with the index mapping
 // documented in mppi.hpp, so a change of mapping fails these tests (and would break CPU/GPU parity).
 #include "miso/solvers/mppi.hpp"
 
 #include <gtest/gtest.h>
 
+#include <omp.h>
+
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -20,6 +23,7 @@
 #include "kernels/tasks/driving.hpp"
 #include "kernels/tasks/reacher.hpp"
 #include "kernels/tasks/toy.hpp"
+#include "miso/parallel.hpp"
 
 namespace miso {
 namespace {
@@ -579,6 +583,139 @@ TEST(Mppi, NoiseStreamsNestAcrossSampleCounts) {
     };
     EXPECT_LE(score(r50.u), score(r3.u) + 1e-12) << "problem " << id;
   }
+}
+
+// ---- 7. the sample loop on several threads ---------------------------------------------------------
+
+//! A spy on which threads run the samples: the distinct threads that called step() since the last
+//! reset (a generation count, so thread_local marks from earlier runs do not count).
+std::atomic<int> g_spy_generation{0}, g_spy_threads{0};
+std::atomic<bool> g_spy_wait_for_second{false};
+thread_local int t_spy_generation = -1;
+
+//! Cart-pole's dynamics and cost over 100 steps (MPPI at the horizons sampling-MPC users run), its
+//! step() counting the threads it runs on. With g_spy_wait_for_second, the first step waits (up to
+//! 2 s) until a second thread has run a step, so that whether the loop was shared does not depend
+//! on how fast the OS wakes the second thread.
+struct SpyCartpoleH100 : CartpoleTask {
+  static constexpr int H = 100;
+  template <class S>
+  static void step(const Params& p, const S* x, const S* u, S* xn, S* ua) {
+    if (t_spy_generation != g_spy_generation.load()) {
+      t_spy_generation = g_spy_generation.load();
+      g_spy_threads.fetch_add(1);
+    }
+    if (g_spy_wait_for_second.load()) {
+      const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(2);
+      while (g_spy_threads.load() < 2 && std::chrono::steady_clock::now() < until) std::this_thread::yield();
+      g_spy_wait_for_second = false;
+    }
+    CartpoleTask::step<S>(p, x, u, xn, ua);
+  }
+};
+
+void spy_reset(bool wait_for_second) {
+  g_spy_generation.fetch_add(1);
+  g_spy_threads = 0;
+  g_spy_wait_for_second = wait_for_second;
+}
+
+Problem<SpyCartpoleH100> long_cartpole_problem() {
+  using Task = SpyCartpoleH100;
+  Problem<Task> pr;
+  Uniforms rng{4242};
+  pr.x0 = {rng.next(-1, 1), rng.next(-1, 1), rng.next(-kPi, kPi), rng.next(-1, 1)};
+  for (int t = 0; t <= Task::H; ++t) {
+    double* row = pr.ref.data() + t * Task::NX;
+    row[0] = 1.5; row[1] = row[2] = row[3] = 0;
+  }
+  for (double& v : pr.u) v = rng.next(-2, 2);
+  return pr;
+}
+
+//! 4 096 samples x H 100 (far above kMppiParallelMinSampleSteps), wide noise clamped often at ±5.5,
+//! λ = 1 so that many samples carry weight.
+MppiOptions long_cartpole_options() {
+  MppiOptions o;
+  o.samples = 4096;
+  o.updates = 2;
+  o.noise_sigma = {2.0};
+  o.lambda = 1.0;
+  o.seed = 99;
+  return o;
+}
+
+//! The same update on 1, 2 and 3 threads: u, x and J bit for bit the same (each sample writes only
+//! its own S_k and noise row; β, η and the update stay serial), the loop really shared with a second
+//! thread (the spy), and u moved by the update (so equal bits mean something). The pool's load
+//! sensing is off here (miso/parallel.hpp: else on a loaded machine, e.g. under ctest -j2, it
+//! rightly declines to share), and it may still decline a loop (a worker it has just started, or a
+//! pause after sharing lost, at most 128 ms), so a run that was not shared is repeated, 0.2 s
+//! later, up to 5 times; a loop that never shares fails. Every run's bits are compared.
+template <class S>
+void expect_threads_bit_identical() {
+  using Task = SpyCartpoleH100;
+  const Task::Params p;
+  const auto pr = long_cartpole_problem();
+  const MppiOptions o = long_cartpole_options();
+  ASSERT_TRUE(host::mppi_shares_samples(o.samples, Task::H));
+  const CandidateContext c{7, 3, {}};
+  const int saved = omp_get_max_threads();
+  const bool saved_aware = load_aware();
+  set_load_aware(false);
+  omp_set_num_threads(3);  // start the pool's workers before the runs that count
+  parallel_chunks(4, [](int64_t) {});
+  std::vector<Result<Task, S>> r;
+  for (int threads : {1, 2, 3}) {
+    omp_set_num_threads(threads);  // the pool's thread count (miso::parallel_threads)
+    for (int attempt = 0; attempt < (threads > 1 ? 5 : 1); ++attempt) {
+      if (attempt > 0) std::this_thread::sleep_for(std::chrono::milliseconds(200));
+      spy_reset(threads > 1);
+      r.push_back(solve<Task, S>(p, o, c, pr));
+      if (g_spy_threads.load() >= 2) break;
+    }
+    if (threads == 1) EXPECT_EQ(g_spy_threads.load(), 1) << "one thread configured, yet the samples ran on several";
+    else EXPECT_GE(g_spy_threads.load(), 2) << "the sample loop was never shared with a second thread (" << threads << " configured)";
+  }
+  omp_set_num_threads(saved);
+  set_load_aware(saved_aware);
+  spy_reset(false);
+  std::vector<S> u0(pr.u.begin(), pr.u.end());
+  EXPECT_NE(0, std::memcmp(r[0].u.data(), u0.data(), u0.size() * sizeof(S))) << "the update left u unchanged";
+  EXPECT_EQ(r[0].updates, 2);
+  for (size_t i = 1; i < r.size(); ++i) {
+    SCOPED_TRACE("run " + std::to_string(i) + " vs the one-thread run");
+    EXPECT_EQ(0, std::memcmp(r[i].u.data(), r[0].u.data(), r[0].u.size() * sizeof(S))) << "u";
+    EXPECT_EQ(0, std::memcmp(r[i].x.data(), r[0].x.data(), r[0].x.size() * sizeof(S))) << "x";
+    EXPECT_EQ(0, std::memcmp(&r[i].cost, &r[0].cost, sizeof(S))) << "cost";
+    EXPECT_EQ(r[i].updates, r[0].updates);
+  }
+}
+TEST(Mppi, SampleLoopOnSeveralThreadsGivesTheOneThreadBitsDouble) { expect_threads_bit_identical<double>(); }
+TEST(Mppi, SampleLoopOnSeveralThreadsGivesTheOneThreadBitsFloat) { expect_threads_bit_identical<float>(); }
+
+// Nested in a parallel loop (the batch driver's over candidates) the samples stay on the thread
+// that runs the candidate, and an update below the threshold never shares.
+TEST(Mppi, SampleLoopStaysOnItsThreadWhenNestedOrSmall) {
+  using Task = SpyCartpoleH100;
+  const Task::Params p;
+  const auto pr = long_cartpole_problem();
+  const CandidateContext c{7, 3, {}};
+  const int saved = omp_get_max_threads();
+  omp_set_num_threads(2);
+  spy_reset(false);
+  Result<Task, double> nested;
+#pragma omp parallel num_threads(2)
+  if (omp_get_thread_num() == 0) nested = solve<Task, double>(p, long_cartpole_options(), c, pr);
+  EXPECT_EQ(g_spy_threads.load(), 1) << "inside an OpenMP region the samples were shared";
+  spy_reset(false);
+  MppiOptions small = long_cartpole_options();
+  small.samples = static_cast<int>(host::kMppiParallelMinSampleSteps / Task::H) - 1;
+  ASSERT_GE(small.samples, 1);
+  ASSERT_FALSE(host::mppi_shares_samples(small.samples, Task::H));
+  solve<Task, double>(p, small, c, pr);
+  EXPECT_EQ(g_spy_threads.load(), 1) << "an update below the threshold was shared";
+  omp_set_num_threads(saved);
 }
 
 }  // namespace

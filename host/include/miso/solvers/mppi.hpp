@@ -2,8 +2,17 @@
 // §7.2), header-only over the task concept (kernels/tasks/task_concept.hpp). This is the reference
 // the CUDA MPPI is tested against: both draw the noise with kernels/solvers/noise.hpp (the same
 // Philox index mapping and clamp) and sum the sample costs and weights in double.
+//
+// Threads: the samples of one update are independent, so a large update (samples x H at least
+// kMppiParallelMinSampleSteps) shares its sample loop, in chunks of samples, with miso::parallel_chunks
+// (miso/parallel.hpp: the calling thread works too and no team barrier waits on a descheduled
+// thread). Each sample writes only its own S_k and noise row; β, η, the weights and U's update stay
+// serial in sample order, so the result is bit for bit the same for every thread count. Nested in
+// the batch driver's loop over candidates (solve_task.hpp: a pool item, or an OpenMP region) the
+// loop stays on its thread: parallel_chunks runs it serially there.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
@@ -11,8 +20,10 @@
 #include "kernels/common/math.hpp"
 #include "kernels/common/philox.hpp"
 #include "kernels/solvers/noise.hpp"
+#include "kernels/solvers/noise_run.hpp"
 #include "miso/error.hpp"
 #include "miso/options.hpp"
+#include "miso/parallel.hpp"
 
 namespace miso::host {
 
@@ -29,6 +40,56 @@ using ::miso::contract::mppi_standard_normal;
 template <class Task>
 inline void mppi_noise_sigma(const miso::MppiOptions& opt, double* sigma /*(NU)*/) {
   for (int j = 0; j < Task::NU; ++j) sigma[j] = opt.noise_sigma.empty() ? kMppiDefaultSigma : opt.noise_sigma[j];
+}
+
+//! Samples x horizon from which one update shares its sample loop. Measured on the 2-core CI VM,
+//! idle (2026-12-18; one mppi_solve update in float, median of 5, 1 thread vs 2, cart-pole H = 9,
+//! reacher H = 10, MPPI-Generic's cart-pole H = 100; 46-136 ns per sample-step): with the pool's
+//! worker polling (updates back to back) 2 threads break even at 70-200 sample-steps and are 1.6-1.8x
+//! faster at ~1000; a sleeping worker takes 10-60 us to wake (miso/parallel.hpp), which the same
+//! sweep on OpenMP threads with OMP_WAIT_POLICY=passive put at a break-even of 300-800 sample-steps
+//! (30-45 us of work). 1024 sample-steps (47-140 us) is above both.
+inline constexpr long long kMppiParallelMinSampleSteps = 1024;
+
+//! Whether one update of `samples` x `horizon` shares its sample loop: at least
+//! kMppiParallelMinSampleSteps (below, waking a second thread costs more than it saves).
+//! parallel_chunks then keeps it on the calling thread where it cannot or should not share: one
+//! thread configured (OMP_NUM_THREADS, omp_set_num_threads), a nested call (inside a pool item or an
+//! active OpenMP region), the pool held by another loop, or the pool pausing after sharing lost.
+inline bool mppi_shares_samples(int samples, int horizon) {
+  return static_cast<long long>(samples) * horizon >= kMppiParallelMinSampleSteps;
+}
+
+//! S_k of sample k at update `update` (see mppi_solve), and its post-clamp noise ε̃_k into e (H,NU).
+//! Reads only its arguments and writes only e: the body of the sample loop on every thread.
+template <class Task, class S>
+double mppi_sample_score(const typename Task::Params& p, const miso::MppiOptions& opt, const CandidateContext& ctx,
+                         std::uint32_t update, int k, const double* sigma, const double* inv_var, const S* lb,
+                         const S* ub, double stage0_zero, const S* x0, const S* ref, const S* u, S* e /*(H,NU)*/) {
+  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
+  S v[H * NU];
+  // z of (k, t, j) is mppi_standard_normal(..., k, t, j): the run covers n = (k·H + t)·NU + j in order.
+  ::miso::contract::philox_normal_run(
+      opt.seed, ctx.problem_id, ctx.candidate, update, ::miso::contract::sample_noise_index<Task>(k, 0, 0), H * NU,
+      [&](int i, double z) {
+        const int j = i % NU;
+        v[i] = ::miso::contract::mppi_perturbed<S>(u[i], sigma[j], z, lb[j], ub[j]);  // torch order: max(min(U + ε, u_max), u_min)
+        e[i] = v[i] - u[i];
+      });
+  S xs[(H + 1) * NX];
+  for (int i = 0; i < NX; ++i) xs[i] = x0[i];
+  double roll = 0;
+  for (int t = 0; t < H; ++t) {
+    S ua[NU];
+    Task::template step<S>(p, xs + t * NX, v + t * NU, xs + (t + 1) * NX, ua);
+    const double c = static_cast<double>(Task::template stage_cost<S>(p, t, xs + t * NX, ua, ref + t * NX));
+    roll += t == 0 ? c - stage0_zero : c;
+  }
+  roll += static_cast<double>(Task::template terminal_cost<S>(p, xs + H * NX, ref + H * NX));
+  double action = 0;  // Σ_t U_tᵀ (λ Σ⁻¹ ε̃_t), the reference's U * (λ noise @ Σ⁻¹) summed
+  for (int i = 0; i < H * NU; ++i)
+    action += static_cast<double>(u[i]) * (opt.lambda * static_cast<double>(e[i]) * inv_var[i % NU]);
+  return roll + action;
 }
 
 //! One candidate. u: (H,NU) nominal sequence in, updated sequence out; x: ((H+1),NX) out = the
@@ -55,7 +116,7 @@ inline void mppi_noise_sigma(const miso::MppiOptions& opt, double* sigma /*(NU)*
 template <class Task, class S>
 int mppi_solve(const typename Task::Params& p, const miso::MppiOptions& opt, const CandidateContext& ctx,
                const S* x0 /*(NX)*/, const S* ref /*((H+1),NX)*/, S* u /*(H,NU)*/, S* x /*((H+1),NX)*/, S* cost) {
-  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
+  constexpr int NU = Task::NU, H = Task::H;
   const int K = opt.samples;
   miso::validate(opt, NU, H);  // also: n = (k·H + t)·NU + j fits the 32-bit Philox counter word
 
@@ -73,33 +134,25 @@ int mppi_solve(const typename Task::Params& p, const miso::MppiOptions& opt, con
   std::vector<S> noise(static_cast<size_t>(K) * H * NU);  // ε̃ (K,H,NU), post-clamp
   std::vector<double> total(K), weight(K);                 // S_k and w_k
 
+  // Samples per chunk: about 64 sample-steps (a few microseconds), so claiming a chunk costs little
+  // (an atomic increment), a thread slowed by a busy core or woken late claims fewer of them, and a
+  // loop just above the threshold still splits into many chunks.
+  const int chunk = std::max(1, 64 / H);
+  const int64_t chunks = (K + chunk - 1) / chunk;
+  const bool share = mppi_shares_samples(K, H);
   int done = 0;
   for (int it = 0; it < opt.updates; ++it) {
-    for (int k = 0; k < K; ++k) {
-      S* e = noise.data() + static_cast<size_t>(k) * H * NU;
-      S v[H * NU];
-      for (int t = 0; t < H; ++t)
-        for (int j = 0; j < NU; ++j) {
-          const double z = mppi_standard_normal<Task>(opt.seed, ctx.problem_id, ctx.candidate,
-                                                      static_cast<std::uint32_t>(it), k, t, j);
-          const int i = t * NU + j;
-          v[i] = ::miso::contract::mppi_perturbed<S>(u[i], sigma[j], z, lb[j], ub[j]);  // torch order: max(min(U + ε, u_max), u_min)
-          e[i] = v[i] - u[i];
-        }
-      S xs[(H + 1) * NX];
-      for (int i = 0; i < NX; ++i) xs[i] = x0[i];
-      double roll = 0;
-      for (int t = 0; t < H; ++t) {
-        S ua[NU];
-        Task::template step<S>(p, xs + t * NX, v + t * NU, xs + (t + 1) * NX, ua);
-        const double c = static_cast<double>(Task::template stage_cost<S>(p, t, xs + t * NX, ua, ref + t * NX));
-        roll += t == 0 ? c - stage0_zero : c;
-      }
-      roll += static_cast<double>(Task::template terminal_cost<S>(p, xs + H * NX, ref + H * NX));
-      double action = 0;  // Σ_t U_tᵀ (λ Σ⁻¹ ε̃_t), the reference's U * (λ noise @ Σ⁻¹) summed
-      for (int i = 0; i < H * NU; ++i)
-        action += static_cast<double>(u[i]) * (opt.lambda * static_cast<double>(e[i]) * inv_var[i % NU]);
-      total[k] = roll + action;
+    const auto update = static_cast<std::uint32_t>(it);
+    auto samples = [&](int64_t c) {  // chunk c: samples [c·chunk, min(K, (c+1)·chunk))
+      const int k1 = static_cast<int>(std::min<int64_t>(K, (c + 1) * chunk));
+      for (int k = static_cast<int>(c * chunk); k < k1; ++k)
+        total[k] = mppi_sample_score<Task, S>(p, opt, ctx, update, k, sigma, inv_var, lb, ub, stage0_zero, x0, ref, u,
+                                              noise.data() + static_cast<size_t>(k) * H * NU);
+    };
+    if (share) {
+      parallel_chunks(chunks, samples);
+    } else {
+      for (int64_t c = 0; c < chunks; ++c) samples(c);
     }
 
     bool any_finite = false;
@@ -115,11 +168,13 @@ int mppi_solve(const typename Task::Params& p, const miso::MppiOptions& opt, con
       }
       const double inv_eta = 1.0 / eta;  // eta >= 1: the best sample contributes exp(0)
       for (int k = 0; k < K; ++k) weight[k] *= inv_eta;
-      for (int i = 0; i < H * NU; ++i) {
-        double du = 0;
-        for (int k = 0; k < K; ++k) du += weight[k] * static_cast<double>(noise[static_cast<size_t>(k) * H * NU + i]);
-        u[i] = S(static_cast<double>(u[i]) + du);
+      // du_i = Σ_k w_k ε̃_{k,i}, each sum in sample order; k outer reads the noise rows in memory order.
+      double du[H * NU] = {};
+      for (int k = 0; k < K; ++k) {
+        const S* e = noise.data() + static_cast<size_t>(k) * H * NU;
+        for (int i = 0; i < H * NU; ++i) du[i] += weight[k] * static_cast<double>(e[i]);
       }
+      for (int i = 0; i < H * NU; ++i) u[i] = S(static_cast<double>(u[i]) + du[i]);
     }
     ++done;
     if (ctx.deadline.passed()) break;

@@ -89,13 +89,14 @@ MISO_HD int ilqr_iterations(const typename Task::Params& p, const S* q_tr, const
       mv<NX, NX, S>(P, Bk, PBk);
       mtv<NX, NX, S>(Acl, PBk, t4);
       mtv<NX, NX, S>(Acl, rho, t5);
-      for (int i = 0; i < NX * NX; ++i) {
-        const int a = i / NX, b = i % NX;
-        S ktrk = S(0);
-        for (int j = 0; j < NU; ++j) ktrk += Kk[j * NX + a] * r_tr[j] * Kk[j * NX + b];
-        S v = Q[i] + (a == b ? q_tr[a] : S(0));
-        P[i] = ((((v + KtRK[i]) + ktrk) + AclPAcl[i]) + KtN[i]) + NtK[i];
-      }
+      for (int a = 0; a < NX; ++a)
+        for (int b = 0; b < NX; ++b) {
+          const int i = a * NX + b;
+          S ktrk = S(0);
+          for (int j = 0; j < NU; ++j) ktrk += Kk[j * NX + a] * r_tr[j] * Kk[j * NX + b];
+          S v = Q[i] + (a == b ? q_tr[a] : S(0));
+          P[i] = ((((v + KtRK[i]) + ktrk) + AclPAcl[i]) + KtN[i]) + NtK[i];
+        }
       for (int i = 0; i < NX; ++i) rho[i] = ((((q[i] + t1[i]) + t2[i]) + t3[i]) + t4[i]) + t5[i];
       for (int i = 0; i < NU * NX; ++i) K_all[k * NU * NX + i] = Kk[i];
       for (int j = 0; j < NU; ++j) kappa_all[k * NU + j] = kap[j];

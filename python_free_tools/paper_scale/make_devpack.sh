@@ -11,7 +11,8 @@ set -eu
 cd "$(dirname "$0")/../.."
 BUILD=${BUILD:-build-dev}
 bins="miso cuda_train_test cuda_loss_test cuda_solvers_test cuda_fused_forward_test cuda_batch_ops_test cuda_boxddp_port_test
-      cuda_train_layers_test cuda_cem_test cuda_planner_test"
+      cuda_train_layers_test cuda_cem_test cuda_planner_test cuda_mppi_block_test mppi_generic_cartpole_test
+      mppi_generic_cartpole_bench mppi-generic-cartpole miso_bench_cuda"
 [ -f "$BUILD/CMakeCache.txt" ] || cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release -DMISO_CUDA=ON -DMISO_MPI=OFF
 cmake --build "$BUILD" -j "$(nproc)" --target $bins
 rm -rf devbin devlibs && mkdir -p devbin devlibs

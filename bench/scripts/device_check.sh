@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# One short lease (a single device command, <= 10 min) spent on what issues #14 and #15 need a GPU
+# for, when there is no time left to train: every GPU test of devbin/, compute-sanitizer memcheck and
+# racecheck on the kernels new since the last GPU run, and the batch-1 latency benchmarks. Run from
+# the repository root after `tar -xJf devpack.tar.xz` (python_free_tools/paper_scale/make_devpack.sh):
+#   tar -xJf devpack.tar.xz && bash bench/scripts/device_check.sh     # everything lands in $OUT
+set -u
+export LD_LIBRARY_PATH=$PWD/devlibs:/usr/local/cuda/lib64:${LD_LIBRARY_PATH:-}
+OUT=${OUT:-/tmp/out}
+mkdir -p "$OUT"
+{ nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv; nproc; date -u +%FT%TZ;
+  echo "commit ${COMMIT:-unknown}"; } > "$OUT/card.txt"
+cat "$OUT/card.txt"
+
+# 1. The GPU tests (brief output; one rc line each).
+for t in cuda_mppi_block_test cuda_planner_test cuda_cem_test cuda_solvers_test cuda_fused_forward_test cuda_batch_ops_test \
+         cuda_loss_test cuda_train_layers_test cuda_train_test mppi_generic_cartpole_test; do
+  [ -x "devbin/$t" ] || { echo "$t missing" >> "$OUT/gpu_tests.txt"; continue; }
+  timeout 240 "devbin/$t" --gtest_brief=1 > "$OUT/$t.log" 2>&1
+  echo "$t rc=$?" | tee -a "$OUT/gpu_tests.txt"
+done
+
+# 2. compute-sanitizer on the new kernels (the MPPI block kernel, the planner's device step).
+cs=$(command -v compute-sanitizer || ls /usr/local/cuda/bin/compute-sanitizer 2>/dev/null)
+if [ -n "$cs" ]; then
+  for tool in memcheck racecheck; do
+    timeout 150 "$cs" --tool "$tool" --error-exitcode 9 devbin/cuda_mppi_block_test --gtest_brief=1 \
+      --gtest_filter='*Float*:CudaMppiBlockOutputs*' > "$OUT/sanitizer_${tool}_mppi_block.log" 2>&1
+    echo "sanitizer $tool mppi_block rc=$?" | tee -a "$OUT/gpu_tests.txt"
+  done
+  timeout 120 "$cs" --tool memcheck --error-exitcode 9 devbin/cuda_planner_test --gtest_brief=1 \
+    > "$OUT/sanitizer_memcheck_planner.log" 2>&1
+  echo "sanitizer memcheck planner rc=$?" | tee -a "$OUT/gpu_tests.txt"
+else
+  echo "no compute-sanitizer on this machine" | tee -a "$OUT/gpu_tests.txt"
+fi
+
+# 3. Batch-1 latency (issue #15's table) and MPPI at scale beside MPPI-Generic's settings.
+timeout 150 devbin/miso_bench_cuda --benchmark_filter='BM_cuda_forward_multi/B:(1|1024)/K:32/|BM_cuda_miso_step_(cartpole_boxddp|driving_ilqr)/B:1/' \
+  --benchmark_format=console > "$OUT/bench_batch1.txt" 2>&1
+timeout 120 devbin/mppi_generic_cartpole_bench --benchmark_filter='BM_(cpu|cuda)_mppi_generic_cartpole/' > "$OUT/bench_mppi_generic.txt" 2>&1
+timeout 60 devbin/mppi-generic-cartpole --backend cuda --steps 5000 --print-every 1000 > "$OUT/mppi_generic_closed_loop_cuda.txt" 2>&1
+tail -n 3 "$OUT/bench_batch1.txt" "$OUT/bench_mppi_generic.txt" "$OUT/mppi_generic_closed_loop_cuda.txt"
+ls -la "$OUT"

@@ -25,6 +25,7 @@
 #include "cuda/device_info.h"
 #include "gpu_test.hpp"
 #include "cuda/solvers/solve.h"
+#include "common/random_candidates.hpp"
 #include "miso/sampling.hpp"
 #include "miso/solve.hpp"
 #include "miso/tasks.hpp"
@@ -33,24 +34,7 @@ namespace miso {
 namespace {
 
 using test::fresh_seed;
-
-template <class S>
-std::vector<S> random_candidates(const std::string& task, int B, int K, std::uint64_t seed) {
-  const TaskShape sh = task_shape(task);
-  std::vector<double> lb(sh.nu), ub(sh.nu);
-  with_builtin_task(task, [&](auto t) {
-    using T = decltype(t);
-    T::template control_bounds<double>(typename T::Params{}, lb.data(), ub.data());
-  });
-  std::mt19937_64 g(seed);
-  std::uniform_real_distribution<double> d(-0.6, 0.6);
-  std::vector<S> c(static_cast<size_t>(B) * K * sh.horizon * sh.nu);
-  for (size_t i = 0; i < c.size(); ++i) {
-    const int j = static_cast<int>(i % sh.nu);
-    c[i] = S(0.5 * (lb[j] + ub[j]) + (ub[j] - lb[j]) * d(g));
-  }
-  return c;
-}
+using test::random_candidates;
 
 //! CEM options with a std a quarter of each control's range, so the samples move the candidates.
 SolverOptions cem_options(const std::string& task, std::uint64_t seed) {

@@ -28,6 +28,7 @@
 #include "cuda/solvers/mppi_block.h"
 #include "cuda/solvers/solve.h"
 #include "gpu_test.hpp"
+#include "common/random_candidates.hpp"
 #include "miso/sampling.hpp"
 #include "miso/solve.hpp"
 #include "miso/tasks.hpp"
@@ -36,25 +37,7 @@ namespace miso {
 namespace {
 
 using test::fresh_seed;
-
-//! Candidates uniform over the control box widened by `widen` (1: the box itself).
-template <class S>
-std::vector<S> random_candidates(const std::string& task, int B, int K, std::uint64_t seed, double widen = 1.0) {
-  const TaskShape sh = task_shape(task);
-  std::vector<double> lb(sh.nu), ub(sh.nu);
-  with_builtin_task(task, [&](auto t) {
-    using T = decltype(t);
-    T::template control_bounds<double>(typename T::Params{}, lb.data(), ub.data());
-  });
-  std::mt19937_64 g(seed);
-  std::uniform_real_distribution<double> d(-0.5 * widen, 0.5 * widen);
-  std::vector<S> c(static_cast<size_t>(B) * K * sh.horizon * sh.nu);
-  for (size_t i = 0; i < c.size(); ++i) {
-    const int j = static_cast<int>(i % sh.nu);
-    c[i] = S(0.5 * (lb[j] + ub[j]) + (ub[j] - lb[j]) * d(g));
-  }
-  return c;
-}
+using test::random_candidates;
 
 //! The task's online MPPI preset with `samples` samples and `updates` updates; wide: noise std a
 //! quarter of the box and λ = 1, so many samples carry weight and the clamp acts often (the preset's
@@ -132,7 +115,7 @@ TEST_P(CudaMppiBlock, DoubleMatchesCpu) {
   const test::Tol t{1e-9, 1e-8};
   for_each_case(task, samples, [&](std::uint64_t seed, int B, int K, const SolverOptions& o, Mode mode) {
     const auto pb = sample_problems<double>(task, B, seed % 1000000007ull);
-    const auto cands = random_candidates<double>(task, B, K, seed);
+    const auto cands = random_candidates<double>(task, B, K, seed, 1.0);
     const auto cpu = solve<double>(pb, cands.data(), K, o, mode, {}, Backend::Cpu);
     const auto gpu = cuda::solve<double>(pb, cands.data(), K, o, mode, {});  // default version: the block kernel here
     EXPECT_EQ(gpu.iterations, cpu.iterations);
@@ -153,7 +136,7 @@ TEST_P(CudaMppiBlock, FloatMatchesCpuOnWellConditionedCandidates) {
   int kept = 0, total = 0;
   for_each_case(task, samples, [&](std::uint64_t seed, int B, int K, const SolverOptions& o, Mode mode) {
     const auto pb = sample_problems<float>(task, B, seed % 1000000007ull);
-    const auto cands = random_candidates<float>(task, B, K, seed);
+    const auto cands = random_candidates<float>(task, B, K, seed, 1.0);
     const auto cpu = solve<float>(pb, cands.data(), K, o, mode, {}, Backend::Cpu);
     const auto gpu = cuda::solve<float>(pb, cands.data(), K, o, mode, {});
     const std::vector<double> cd(cands.begin(), cands.end());
@@ -202,7 +185,7 @@ TEST(CudaMppiBlockOutputs, NoNanLeavesTheKernelAndEveryOutputIsWritten) {
     const int B = 3, K = 4, n = B * K, H = sh.horizon;
     const auto pb = sample_problems<float>(task, B, seed % 100000);
     auto cands = random_candidates<float>(task, B, K, seed, 1e30);
-    const auto sane = random_candidates<float>(task, B, K, seed + 1);
+    const auto sane = random_candidates<float>(task, B, K, seed + 1, 1.0);
     for (int b = 0; b < B; ++b)  // candidate 0 stays sane so every problem has a finite one
       std::copy(sane.begin() + b * K * H * sh.nu, sane.begin() + (b * K + 1) * H * sh.nu, cands.begin() + b * K * H * sh.nu);
     std::vector<std::uint32_t> ids(B);

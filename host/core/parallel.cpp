@@ -92,7 +92,9 @@ class Pool {
 
   // Whether every worker is asleep, so that sharing costs a wake-up (kShareThresholdNs) rather than
   // a polling worker's ~1 µs (kSharePollingThresholdNs). A racy read is fine: it only sizes the bet.
-  bool asleep() const { return workers_started_.load(std::memory_order_relaxed) == 0 || sleeping_atomic_.load(std::memory_order_relaxed) > 0; }
+  bool asleep() const {
+    return workers_started_.load(std::memory_order_relaxed) == 0 || sleeping_.load(std::memory_order_relaxed) > 0;
+  }
 
   // Runs items [first, n) of a loop (the caller has run the ones before); false if another loop
   // holds the pool.
@@ -113,7 +115,7 @@ class Pool {
       workers_started_.store(static_cast<int>(workers_.size()), std::memory_order_relaxed);
       job_ = job;
       generation_.fetch_add(1, std::memory_order_release);
-      woke = sleeping_ > 0;
+      woke = sleeping_.load(std::memory_order_relaxed) > 0;
       if (woke) cv_.notify_all();
     }
     const auto t_start = Clock::now();
@@ -171,11 +173,9 @@ class Pool {
       {
         std::unique_lock<std::mutex> lk(mutex_);
         if (generation_.load(std::memory_order_relaxed) == seen) {
-          ++sleeping_;
-          sleeping_atomic_.store(sleeping_, std::memory_order_relaxed);
+          sleeping_.fetch_add(1, std::memory_order_relaxed);
           cv_.wait(lk, [&] { return generation_.load(std::memory_order_relaxed) != seen; });
-          --sleeping_;
-          sleeping_atomic_.store(sleeping_, std::memory_order_relaxed);
+          sleeping_.fetch_sub(1, std::memory_order_relaxed);
         }
         seen = generation_.load(std::memory_order_relaxed);
         job = job_;
@@ -191,8 +191,8 @@ class Pool {
   std::atomic<uint64_t> generation_{0};
   std::atomic<bool> busy_{false};
   std::vector<std::thread> workers_;
-  int sleeping_ = 0;
-  std::atomic<int> sleeping_atomic_{0}, workers_started_{0};
+  std::atomic<int> sleeping_{0};         // changed under mutex_; asleep() reads it without
+  std::atomic<int> workers_started_{0};  // workers_.size(), for the same unlocked read
   std::atomic<Clock::rep> backoff_until_{0};
   int losses_ = 0;  // consecutive lost loops; only the caller holding busy_ touches it
 };

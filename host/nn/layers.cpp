@@ -21,8 +21,10 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <type_traits>
 #include <vector>
 
+#include "host/nn/cpu_kernels.hpp"
 #include "kernels/common/dropout.hpp"
 #include "miso/parallel.hpp"
 
@@ -78,7 +80,9 @@ void apply_grad(Dst&& dst, const Src& src, GradientMode mode) {
 // ---- Batch-invariant products -------------------------------------------------------------------
 template <class S> using Packet = typename Eigen::internal::packet_traits<S>::type;
 template <class S> constexpr int kPacket = Eigen::internal::unpacket_traits<Packet<S>>::size;
-template <class S> int padded(int n) { return (n + kPacket<S> - 1) / kPacket<S> * kPacket<S>; }
+// Padding of the products' output columns: whole packets, for float whole AVX vectors (either set of kernels).
+template <class S> constexpr int kPad = std::is_same_v<S, float> ? kFloatPad : kPacket<S>;
+template <class S> int padded(int n) { return (n + kPad<S> - 1) / kPad<S> * kPad<S>; }
 
 // MR rows x NB packets of C = A B: A (MR, depth) with row stride lda, B (depth, NB packets) with row
 // stride ldb (whole packets, padded); c (MR, NB packets) with row stride ldc receives the sums.
@@ -86,18 +90,27 @@ template <class S, int MR, int NB>
 void gemm_tile(const S* a, int64_t lda, const S* b, int64_t ldb, int depth, S* c, int64_t ldc) {
   using P = Packet<S>;
   constexpr int PS = kPacket<S>;
+  // The loops over r and j unrolled before GCC's scalar replacement, which otherwise keeps acc in
+  // memory and stores every accumulator on every k (host/nn/cpu_kernels.cpp's tile, the same).
   P acc[MR][NB];
+#pragma GCC unroll 4
   for (int r = 0; r < MR; ++r)
+#pragma GCC unroll 4
     for (int j = 0; j < NB; ++j) acc[r][j] = Eigen::internal::pset1<P>(S(0));
   for (int k = 0; k < depth; ++k) {
     P w[NB];
+#pragma GCC unroll 4
     for (int j = 0; j < NB; ++j) w[j] = Eigen::internal::ploadu<P>(b + k * ldb + j * PS);
+#pragma GCC unroll 4
     for (int r = 0; r < MR; ++r) {
       const P x = Eigen::internal::pset1<P>(a[r * lda + k]);
+#pragma GCC unroll 4
       for (int j = 0; j < NB; ++j) acc[r][j] = Eigen::internal::pmadd(x, w[j], acc[r][j]);
     }
   }
+#pragma GCC unroll 4
   for (int r = 0; r < MR; ++r)
+#pragma GCC unroll 4
     for (int j = 0; j < NB; ++j) Eigen::internal::pstoreu(c + r * ldc + j * PS, acc[r][j]);
 }
 
@@ -130,6 +143,9 @@ void gemm_last_rows(int m, const S* a, int64_t lda, const S* b, int64_t ldb, int
 // Every element of C is the same sequence of lane operations whatever `rows` and wherever its row is.
 template <class S>
 void invariant_gemm(const S* a, int64_t lda, const S* b, int64_t ldb, int depth, int cols, S* c, int64_t ldc, int64_t rows) {
+  if constexpr (std::is_same_v<S, float>) {
+    if (cpu_kernels() == CpuKernels::Avx2Fma) return avx2::gemm(a, lda, b, ldb, depth, cols, c, ldc, rows);
+  }
   constexpr int MR = kTileRows;
   const int cp = padded<S>(cols);
   int64_t r = 0;
@@ -218,7 +234,11 @@ void linear_backward(S* dinp, S* dw, S* db, const S* dout, const S* inp, const S
 template <class S>
 void layernorm_forward(S* out, S* mean, S* rstd, const S* inp, const S* w, int N, int C) {
   const S eps = S(1e-5);
+  const bool use_avx2 = std::is_same_v<S, float> && cpu_kernels() == CpuKernels::Avx2Fma;
   for_ranges(N, parts_if(N > 2048), [&](int64_t i0, int64_t i1) {
+    if constexpr (std::is_same_v<S, float>) {
+      if (use_avx2) return avx2::layernorm_rows(out + i0 * C, mean + i0, rstd + i0, inp + i0 * C, w, i1 - i0, C);
+    }
     for (int64_t i = i0; i < i1; ++i) {
       const S* x = inp + static_cast<int64_t>(i) * C;
       S m = 0;
@@ -274,7 +294,11 @@ void layernorm_backward(S* dinp, S* dw, const S* dout, const S* inp, const S* w,
 template <class S>
 void gelu_forward(S* out, const S* inp, int64_t n) {
   const S k = S(0.70710678118654752440);
+  const bool use_avx2 = std::is_same_v<S, float> && cpu_kernels() == CpuKernels::Avx2Fma;
   for_ranges(n, parts_if(n > 262144), [&](int64_t i0, int64_t i1) {
+    if constexpr (std::is_same_v<S, float>) {
+      if (use_avx2) return avx2::gelu(out + i0, inp + i0, i1 - i0);
+    }
     for (int64_t i = i0; i < i1; ++i) out[i] = S(0.5) * inp[i] * (S(1) + std::erf(inp[i] * k));
   });
 }
@@ -297,6 +321,7 @@ void attention_forward(S* out, S* att, const S* qkv, const S* att_mask, int B, i
   constexpr int PS = kPacket<S>;
   const int hd = C / NH, Tp = padded<S>(T), hdp = padded<S>(hd);
   const S scale = S(1) / std::sqrt(S(hd));
+  const bool use_avx2 = std::is_same_v<S, float> && cpu_kernels() == CpuKernels::Avx2Fma;
   for_ranges(B * NH, parts_if(B * NH > 1 && double(B) * T * T * C > 1e6), [&](int64_t bh0, int64_t bh1) {
     // Per part: K^T (hd, Tp), V (T, hdp), scores (T, Tp), masked probabilities (T, Tp), y (T, hdp),
     // padded to whole packets.
@@ -317,6 +342,13 @@ void attention_forward(S* out, S* att, const S* qkv, const S* att_mask, int B, i
       S* Prow0 = att + static_cast<int64_t>(bh) * T * T;
       for (int i = 0; i < T; ++i) {
         S* s = sc.data() + static_cast<size_t>(i) * Tp;
+        if constexpr (std::is_same_v<S, float>) {
+          if (use_avx2) {
+            const S* mask = att_mask ? att_mask + static_cast<int64_t>(bh) * T * T + static_cast<int64_t>(i) * T : nullptr;
+            avx2::softmax_row(s, T, scale, Prow0 + static_cast<int64_t>(i) * T, pm.data() + static_cast<size_t>(i) * Tp, mask);
+            continue;
+          }
+        }
         for (int j = 0; j < T; ++j) s[j] *= scale;
         S mx = s[0];
         for (int j = 1; j < T; ++j) mx = std::max(mx, s[j]);

@@ -11,12 +11,21 @@
 
 namespace miso::nn {
 
+namespace {
+constexpr int64_t kKeptTokens = 4096;  // ~1.5 MB of driving activations
+}  // namespace
+
 void model_forward(const Model& model, const float* src, int B, float* out) {
   const TransformerConfig& c = model.config;
   const int T = c.src_len, KD = c.K * c.out_dim, M = static_cast<int>(model.members.size());
   // Ensembles: the members shared out whole (each member's own layers then run serially).
   miso::parallel_chunks(M, [&](int64_t m) {
-    TransformerContext<float> ctx;
+    // Small batches keep their activations' buffers per thread from call to call (at B = 1 a fresh
+    // context cost every call its allocations and page faults); large ones allocate per call, so
+    // that no thread holds a big batch's hundreds of MB afterwards. A context holds no weights.
+    thread_local TransformerContext<float> kept;
+    TransformerContext<float> fresh;
+    TransformerContext<float>& ctx = static_cast<int64_t>(B) * T <= kKeptTokens ? kept : fresh;
     std::vector<float> part(static_cast<size_t>(B) * T * KD);
     transformer_forward(c, model.members[m].data(), src, B, part.data(), ctx);
     for (int bt = 0; bt < B * T; ++bt)

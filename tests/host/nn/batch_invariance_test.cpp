@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "host/nn/cpu_kernels.hpp"
 #include "host/nn/transformer.hpp"
 #include "miso/nn/model.hpp"
 
@@ -117,11 +118,19 @@ TEST_P(BatchInvariance, EveryPositionOfEveryBatchSizeGivesTheBatchOfOnesBits) {
   double worst = 0;
   // Several random models in float (the one model_forward runs), one in double; the paper-size
   // driving model (40 tokens, 4 layers) is the slowest, so it gets one of each.
+  // Float on each set of CPU kernels this machine has (host/nn/cpu_kernels.hpp): both must hold it.
   const int float_models = cs.name == "driving" ? 1 : 3;
-  for (int seed = 1; seed <= float_models; ++seed) check_invariance<float>(cs, static_cast<uint64_t>(seed), &mismatches, &worst);
+  const CpuKernels before = cpu_kernels();
+  std::vector<CpuKernels> sets{CpuKernels::Generic};
+  if (cpu_has_avx2_fma()) sets.push_back(CpuKernels::Avx2Fma);
+  for (CpuKernels k : sets) {
+    set_cpu_kernels(k);
+    for (int seed = 1; seed <= float_models; ++seed) check_invariance<float>(cs, static_cast<uint64_t>(seed), &mismatches, &worst);
+  }
+  set_cpu_kernels(before);
   check_invariance<double>(cs, 4, &mismatches, &worst);
   EXPECT_EQ(mismatches, 0) << cs.name << ": " << mismatches << " problem rows differ from B = 1, worst relative difference " << worst
-                           << " (OpenMP threads " << omp_get_max_threads() << ")";
+                           << " (OpenMP threads " << omp_get_max_threads() << ", AVX2 kernels " << (cpu_has_avx2_fma() ? "tested too" : "absent") << ")";
 }
 INSTANTIATE_TEST_SUITE_P(Models, BatchInvariance, ::testing::Range(0, static_cast<int>(cases().size())),
                          [](const ::testing::TestParamInfo<int>& i) { return cases()[static_cast<size_t>(i.param)].name; });

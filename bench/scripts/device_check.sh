@@ -4,6 +4,7 @@
 # racecheck on the kernels new since the last GPU run, and the batch-1 latency benchmarks. Run from
 # the repository root after `tar -xJf devpack.tar.xz` (python_free_tools/paper_scale/make_devpack.sh):
 #   tar -xJf devpack.tar.xz && bash bench/scripts/device_check.sh     # everything lands in $OUT
+# QUICK=1 (a lease of a few minutes): only the GPU tests never run on a GPU yet, 90 s each, and stop.
 set -u
 export LD_LIBRARY_PATH=$PWD/devlibs:/usr/local/cuda/lib64:${LD_LIBRARY_PATH:-}
 OUT=${OUT:-/tmp/out}
@@ -13,12 +14,15 @@ mkdir -p "$OUT"
 cat "$OUT/card.txt"
 
 # 1. The GPU tests (brief output; one rc line each).
-for t in cuda_mppi_block_test cuda_planner_test cuda_cem_test cuda_solvers_test cuda_fused_forward_test cuda_batch_ops_test \
-         cuda_loss_test cuda_train_layers_test cuda_train_test mppi_generic_cartpole_test; do
+tests="cuda_mppi_block_test cuda_planner_test cuda_cem_test cuda_solvers_test cuda_fused_forward_test cuda_batch_ops_test
+       cuda_loss_test cuda_train_layers_test cuda_train_test mppi_generic_cartpole_test"
+[ -n "${QUICK:-}" ] && tests="cuda_mppi_block_test cuda_planner_test cuda_cem_test cuda_solvers_test cuda_fused_forward_test"
+for t in $tests; do
   [ -x "devbin/$t" ] || { echo "$t missing" >> "$OUT/gpu_tests.txt"; continue; }
-  timeout 240 "devbin/$t" --gtest_brief=1 > "$OUT/$t.log" 2>&1
+  timeout "$([ -n "${QUICK:-}" ] && echo 90 || echo 240)" "devbin/$t" --gtest_brief=1 > "$OUT/$t.log" 2>&1
   echo "$t rc=$?" | tee -a "$OUT/gpu_tests.txt"
 done
+if [ -n "${QUICK:-}" ]; then grep -h "FAILED\|suites ran\|SKIPPED" "$OUT"/*.log | head -n 40; ls -la "$OUT"; exit 0; fi
 
 # 2. compute-sanitizer on the new kernels (the MPPI block kernel, the planner's device step).
 cs=$(command -v compute-sanitizer || ls /usr/local/cuda/bin/compute-sanitizer 2>/dev/null)

@@ -45,7 +45,7 @@ check() {  # the card, the datasets (regenerated, hash-checked) and the GPU trai
 }
 
 gpu_tests() {
-  cat "$work/logs/gpu_tests.txt" 2>/dev/null; grep -h "tests ran\|FAILED" "$work"/logs/cuda_*_test.log 2>/dev/null | head -n 20
+  cat "$work/logs/gpu_tests.txt" 2>/dev/null; grep -h "suites ran\|FAILED" "$work"/logs/cuda_*_test.log 2>/dev/null | head -n 20
 }
 
 case "${1:-}" in

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -13,7 +14,9 @@
 namespace {
 
 std::string tmp(const std::string& name) { return ::testing::TempDir() + "/cli_" + std::to_string(::getpid()) + "_" + name; }
-int run(const std::string& args) { return std::system((std::string(MISO_BIN) + " " + args + " > /dev/null 2>&1").c_str()); }
+int run(const std::string& args, const std::string& env = "") {
+  return std::system((env + " " + std::string(MISO_BIN) + " " + args + " > /dev/null 2>&1").c_str());
+}
 std::string slurp(const std::string& p) {
   std::ifstream f(p, std::ios::binary);
   return std::string((std::istreambuf_iterator<char>(f)), {});
@@ -51,6 +54,20 @@ TEST(Cli, ToyTrainPredictAndResume) {
   EXPECT_EQ(WEXITSTATUS(run("train --task toy --data " + data + " --out " + tmp("bad.safetensors") + " --backend tpu")), 2);
   EXPECT_FALSE(std::ifstream(tmp("bad.safetensors")).good());
   EXPECT_FALSE(std::ifstream(tmp("bad.json")).good());
+
+  // The CPU kernel set (host/nn/cpu_kernels.hpp): an unknown MISO_CPU_KERNELS is refused before
+  // anything is written; the generic set predicts what the default does within the sets' tolerance.
+  const std::string predict = "predict --model " + tmp("full.safetensors") + " --problems " + probs + " --out ";
+  EXPECT_EQ(WEXITSTATUS(run(predict + tmp("bad.json"), "MISO_CPU_KERNELS=sse9")), 2);
+  EXPECT_FALSE(std::ifstream(tmp("bad.json")).good());
+  ASSERT_EQ(run(predict + tmp("pred_generic.json"), "MISO_CPU_KERNELS=generic"), 0);
+  const auto g = nlohmann::json::parse(slurp(tmp("pred_generic.json")));
+  for (size_t i = 0; i < 2; ++i)
+    for (size_t k = 0; k < 2; ++k)
+      for (size_t h = 0; h < 5; ++h) {
+        const double a = p["problems"][i]["candidates"][k][h][0], b = g["problems"][i]["candidates"][k][h][0];
+        EXPECT_NEAR(a, b, 1e-4 * (1 + std::abs(b))) << "problem " << i << " candidate " << k << " step " << h;
+      }
 }
 
 }  // namespace

@@ -12,6 +12,7 @@
 #include <random>
 
 #include "host/nn/adamw.hpp"
+#include "host/nn/cpu_kernels.hpp"
 #include "miso/nn/losses.hpp"
 #include "host/nn/transformer.hpp"
 #include "miso/nn/model.hpp"
@@ -55,6 +56,22 @@ void BM_cpu_forward_multi(benchmark::State& st) {
   set_counters(st, B, K, forward_flops(m.config));
 }
 
+// The same forward on each CPU kernel set (host/nn/cpu_kernels.hpp), side by side in one run: the
+// set is switched for the benchmark and put back after it.
+void forward_on(benchmark::State& st, CpuKernels k) {
+  if (k == CpuKernels::Avx2Fma && !cpu_has_avx2_fma()) {
+    st.SkipWithError("this CPU lacks AVX2 or FMA");
+    return;
+  }
+  const CpuKernels before = cpu_kernels();
+  set_cpu_kernels(k);
+  BM_cpu_forward_multi(st);
+  set_cpu_kernels(before);
+  st.SetLabel(cpu_kernels_name(k));
+}
+void BM_cpu_forward_kernels_generic(benchmark::State& st) { forward_on(st, CpuKernels::Generic); }
+void BM_cpu_forward_kernels_avx2(benchmark::State& st) { forward_on(st, CpuKernels::Avx2Fma); }
+
 void BM_cpu_forward_ensemble(benchmark::State& st) {
   const int B = static_cast<int>(st.range(0)), K = static_cast<int>(st.range(1));
   const Model m = make_model("driving", default_config("driving", 1), ModelKind::Ensemble, K, 0);
@@ -84,6 +101,8 @@ void BM_cpu_forward_ensemble(benchmark::State& st) {
       ->Unit(benchmark::kMicrosecond)
 BENCHMARK(BM_cpu_forward_multi) MISO_FORWARD_GRID;
 BENCHMARK(BM_cpu_forward_ensemble) MISO_FORWARD_GRID;
+BENCHMARK(BM_cpu_forward_kernels_generic)->ArgsProduct({{1, 64}, {32}})->ArgNames({"B", "K"})->UseRealTime()->MinTime(0.1)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_cpu_forward_kernels_avx2)->ArgsProduct({{1, 64}, {32}})->ArgNames({"B", "K"})->UseRealTime()->MinTime(0.1)->Unit(benchmark::kMicrosecond);
 #undef MISO_FORWARD_GRID
 
 // One optimizer step on a batch (mix loss with the state loss): items = samples.

@@ -208,6 +208,33 @@ MISO_AVX2 void gelu(float* out, const float* inp, int64_t n) {
   }
 }
 
+MISO_AVX2 void pack_transposed(const float* w, int OC, int IC, float* wt, int ldwt) {
+  const int ob = OC / 8 * 8, kb = IC / 8 * 8;
+  for (int o = 0; o < ob; o += 8)
+    for (int k = 0; k < kb; k += 8) {
+      __m256 r[8], t[8];
+      for (int i = 0; i < 8; ++i) r[i] = _mm256_loadu_ps(w + static_cast<int64_t>(o + i) * IC + k);
+      // 8 x 8 transpose: interleave pairs of rows, then pairs of pairs, then swap 128-bit halves.
+      for (int i = 0; i < 8; i += 2) {
+        t[i] = _mm256_unpacklo_ps(r[i], r[i + 1]);
+        t[i + 1] = _mm256_unpackhi_ps(r[i], r[i + 1]);
+      }
+      for (int i = 0; i < 8; i += 4) {
+        r[i] = _mm256_shuffle_ps(t[i], t[i + 2], _MM_SHUFFLE(1, 0, 1, 0));
+        r[i + 1] = _mm256_shuffle_ps(t[i], t[i + 2], _MM_SHUFFLE(3, 2, 3, 2));
+        r[i + 2] = _mm256_shuffle_ps(t[i + 1], t[i + 3], _MM_SHUFFLE(1, 0, 1, 0));
+        r[i + 3] = _mm256_shuffle_ps(t[i + 1], t[i + 3], _MM_SHUFFLE(3, 2, 3, 2));
+      }
+      for (int i = 0; i < 4; ++i) {
+        t[i] = _mm256_permute2f128_ps(r[i], r[i + 4], 0x20);
+        t[i + 4] = _mm256_permute2f128_ps(r[i], r[i + 4], 0x31);
+      }
+      for (int j = 0; j < 8; ++j) _mm256_storeu_ps(wt + static_cast<int64_t>(k + j) * ldwt + o, t[j]);
+    }
+  for (int o = 0; o < OC; ++o)
+    for (int k = o < ob ? kb : 0; k < IC; ++k) wt[static_cast<int64_t>(k) * ldwt + o] = w[static_cast<int64_t>(o) * IC + k];
+}
+
 MISO_AVX2 void layernorm_rows(float* out, float* mean, float* rstd, const float* inp, const float* w, int64_t rows, int C) {
   for (int64_t r = 0; r < rows; ++r) {
     const float* x = inp + r * C;
@@ -285,6 +312,7 @@ void gelu(float*, const float*, int64_t) { MISO_CHECK(false, "avx2::gelu: not an
 void layernorm_rows(float*, float*, float*, const float*, const float*, int64_t, int) {
   MISO_CHECK(false, "avx2::layernorm_rows: not an x86-64 build");
 }
+void pack_transposed(const float*, int, int, float*, int) { MISO_CHECK(false, "avx2::pack_transposed: not an x86-64 build"); }
 void softmax_row(float*, int, float, float*, float*, const float*) { MISO_CHECK(false, "avx2::softmax_row: not an x86-64 build"); }
 }  // namespace avx2
 #endif

@@ -36,6 +36,9 @@ void gemm(const float* a, int64_t lda, const float* b, int64_t ldb, int depth, i
 //! out[i] = 0.5 x (1 + erf(x / sqrt 2)) with an erfc of relative error ~1e-7 (NaN stays NaN); every
 //! element through the same lane operations (the tail through a masked vector, not scalar code).
 void gelu(float* out, const float* inp, int64_t n);
+//! wt (IC, ldwt) = w (OC, IC) transposed: wt[k * ldwt + o] = w[o * IC + k] for o < OC (8 x 8 blocks through
+//! vector transposes, the edges element by element); columns OC..ldwt-1 of wt are not written.
+void pack_transposed(const float* w, int OC, int IC, float* wt, int ldwt);
 //! LayerNorm (no bias, eps 1e-5) of `rows` rows of C: layers.hpp's layernorm_forward, its sums in 8 lanes.
 void layernorm_rows(float* out, float* mean, float* rstd, const float* inp, const float* w, int64_t rows, int C);
 //! One attention row: s (T scores) *= scale, prob = softmax(s) (s receives exp(s - max)), masked =

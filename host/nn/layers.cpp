@@ -164,6 +164,12 @@ std::vector<S> pack_transposed(const S* w, int OC, int IC) {
   constexpr int PS = kPacket<S>;
   const int ocp = padded<S>(OC), ob = OC / PS * PS, kb = IC / PS * PS;
   std::vector<S> wt(static_cast<size_t>(IC) * ocp, S(0));
+  if constexpr (std::is_same_v<S, float>) {
+    if (cpu_kernels() == CpuKernels::Avx2Fma) {  // the same values, by 8 x 8 transposes
+      avx2::pack_transposed(w, OC, IC, wt.data(), ocp);
+      return wt;
+    }
+  }
   for (int o = 0; o < ob; o += PS)
     for (int k = 0; k < kb; k += PS) {
       Eigen::internal::PacketBlock<P, PS> blk;

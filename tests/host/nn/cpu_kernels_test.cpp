@@ -77,6 +77,21 @@ TEST(CpuKernels, Avx2GemmGivesARowItsBitsWhereverItSits) {
   }
 }
 
+TEST(CpuKernels, Avx2PackTransposedIsTheTranspose) {
+  MISO_REQUIRE_AVX2();
+  std::mt19937_64 g(fresh_seed());
+  for (int OC : {1, 7, 8, 9, 24, 64, 70})
+    for (int IC : {1, 5, 8, 16, 23, 64}) {
+      const auto w = normals(size_t(OC) * IC, g);
+      const int ld = pad8(OC) + 8;
+      std::vector<float> wt(size_t(IC) * ld, 7.f);
+      avx2::pack_transposed(w.data(), OC, IC, wt.data(), ld);
+      for (int k = 0; k < IC; ++k)
+        for (int o = 0; o < ld; ++o)
+          ASSERT_EQ(wt[size_t(k) * ld + o], o < OC ? w[size_t(o) * IC + k] : 7.f) << OC << "x" << IC << " at (" << k << ", " << o << ")";
+    }
+}
+
 TEST(CpuKernels, Avx2GemmPassesANaNOn) {
   MISO_REQUIRE_AVX2();
   std::vector<float> a(4 * 8, 1.f), b(8 * 8, 1.f), c(4 * 8);

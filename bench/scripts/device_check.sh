@@ -14,12 +14,12 @@ mkdir -p "$OUT"
 cat "$OUT/card.txt"
 
 # 1. The GPU tests (brief output; one rc line each).
-tests="cuda_mppi_block_test cuda_planner_test cuda_cem_test cuda_solvers_test cuda_fused_forward_test cuda_batch_ops_test
-       cuda_loss_test cuda_train_layers_test cuda_train_test mppi_generic_cartpole_test"
-[ -n "${QUICK:-}" ] && tests="cuda_mppi_block_test cuda_planner_test cuda_cem_test cuda_solvers_test cuda_fused_forward_test"
+tests="cuda_mppi_block_test cuda_planner_test cuda_cem_test cuda_solvers_test cuda_fused_forward_test"  # never run on a GPU yet
+per_test=90
+[ -z "${QUICK:-}" ] && tests="$tests cuda_batch_ops_test cuda_loss_test cuda_train_layers_test cuda_train_test mppi_generic_cartpole_test" && per_test=240
 for t in $tests; do
   [ -x "devbin/$t" ] || { echo "$t missing" >> "$OUT/gpu_tests.txt"; continue; }
-  timeout "$([ -n "${QUICK:-}" ] && echo 90 || echo 240)" "devbin/$t" --gtest_brief=1 > "$OUT/$t.log" 2>&1
+  timeout "$per_test" "devbin/$t" --gtest_brief=1 > "$OUT/$t.log" 2>&1
   echo "$t rc=$?" | tee -a "$OUT/gpu_tests.txt"
 done
 if [ -n "${QUICK:-}" ]; then grep -h "FAILED\|suites ran\|SKIPPED" "$OUT"/*.log | head -n 40; ls -la "$OUT"; exit 0; fi

@@ -8,7 +8,6 @@
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
-#include <cstring>
 #include <string>
 
 #include "miso/error.hpp"
@@ -201,9 +200,7 @@ MISO_AVX2 void gelu(float* out, const float* inp, int64_t n) {
   }
   for (; i + 8 <= n; i += 8) _mm256_storeu_ps(out + i, gelu_ps(_mm256_loadu_ps(inp + i)));
   if (i < n) {
-    alignas(32) int32_t lanes[8];
-    for (int q = 0; q < 8; ++q) lanes[q] = i + q < n ? -1 : 0;
-    const __m256i mask = _mm256_load_si256(reinterpret_cast<const __m256i*>(lanes));
+    const __m256i mask = lanes_below(n - i);
     _mm256_maskstore_ps(out + i, mask, gelu_ps(_mm256_maskload_ps(inp + i, mask)));
   }
 }

@@ -1,5 +1,6 @@
-// The float forward's two hot loops in AVX2 + FMA, chosen at run time (issue #15: the baseline build
-// targets x86-64 with SSE2 only, one core of the 2-core VM peaks at ~18 GFLOP/s there).
+// The float forward's kernels in AVX2 + FMA (products, the weights' repack, GELU, LayerNorm, the
+// softmax row), chosen at run time (issue #15: the baseline build targets x86-64 with SSE2 only, one
+// core of the 2-core VM peaks at ~18 GFLOP/s there).
 //
 // Which set runs is decided once per process: AVX2 + FMA where the CPU has both, else the generic
 // (SSE2) code of layers.cpp; MISO_CPU_KERNELS=generic|avx2 overrides it (avx2 on a CPU without it is

@@ -83,6 +83,11 @@ template <class S> constexpr int kPacket = Eigen::internal::unpacket_traits<Pack
 // Padding of the products' output columns: whole packets, for float whole AVX vectors (either set of kernels).
 template <class S> constexpr int kPad = std::is_same_v<S, float> ? kFloatPad : kPacket<S>;
 template <class S> int padded(int n) { return (n + kPad<S> - 1) / kPad<S> * kPad<S>; }
+// Whether this call runs host/nn/cpu_kernels.cpp's AVX2 set (float only; double is always generic).
+template <class S> bool avx2_set() {
+  if constexpr (std::is_same_v<S, float>) return cpu_kernels() == CpuKernels::Avx2Fma;
+  return false;
+}
 
 // MR rows x NB packets of C = A B: A (MR, depth) with row stride lda, B (depth, NB packets) with row
 // stride ldb (whole packets, padded); c (MR, NB packets) with row stride ldc receives the sums.
@@ -144,7 +149,7 @@ void gemm_last_rows(int m, const S* a, int64_t lda, const S* b, int64_t ldb, int
 template <class S>
 void invariant_gemm(const S* a, int64_t lda, const S* b, int64_t ldb, int depth, int cols, S* c, int64_t ldc, int64_t rows) {
   if constexpr (std::is_same_v<S, float>) {
-    if (cpu_kernels() == CpuKernels::Avx2Fma) return avx2::gemm(a, lda, b, ldb, depth, cols, c, ldc, rows);
+    if (avx2_set<S>()) return avx2::gemm(a, lda, b, ldb, depth, cols, c, ldc, rows);
   }
   constexpr int MR = kTileRows;
   const int cp = padded<S>(cols);
@@ -165,7 +170,7 @@ std::vector<S> pack_transposed(const S* w, int OC, int IC) {
   const int ocp = padded<S>(OC), ob = OC / PS * PS, kb = IC / PS * PS;
   std::vector<S> wt(static_cast<size_t>(IC) * ocp, S(0));
   if constexpr (std::is_same_v<S, float>) {
-    if (cpu_kernels() == CpuKernels::Avx2Fma) {  // the same values, by 8 x 8 transposes
+    if (avx2_set<S>()) {  // the same values, by 8 x 8 transposes
       avx2::pack_transposed(w, OC, IC, wt.data(), ocp);
       return wt;
     }
@@ -240,7 +245,7 @@ void linear_backward(S* dinp, S* dw, S* db, const S* dout, const S* inp, const S
 template <class S>
 void layernorm_forward(S* out, S* mean, S* rstd, const S* inp, const S* w, int N, int C) {
   const S eps = S(1e-5);
-  const bool use_avx2 = std::is_same_v<S, float> && cpu_kernels() == CpuKernels::Avx2Fma;
+  const bool use_avx2 = avx2_set<S>();
   for_ranges(N, parts_if(N > 2048), [&](int64_t i0, int64_t i1) {
     if constexpr (std::is_same_v<S, float>) {
       if (use_avx2) return avx2::layernorm_rows(out + i0 * C, mean + i0, rstd + i0, inp + i0 * C, w, i1 - i0, C);
@@ -300,7 +305,7 @@ void layernorm_backward(S* dinp, S* dw, const S* dout, const S* inp, const S* w,
 template <class S>
 void gelu_forward(S* out, const S* inp, int64_t n) {
   const S k = S(0.70710678118654752440);
-  const bool use_avx2 = std::is_same_v<S, float> && cpu_kernels() == CpuKernels::Avx2Fma;
+  const bool use_avx2 = avx2_set<S>();
   for_ranges(n, parts_if(n > 262144), [&](int64_t i0, int64_t i1) {
     if constexpr (std::is_same_v<S, float>) {
       if (use_avx2) return avx2::gelu(out + i0, inp + i0, i1 - i0);
@@ -327,7 +332,7 @@ void attention_forward(S* out, S* att, const S* qkv, const S* att_mask, int B, i
   constexpr int PS = kPacket<S>;
   const int hd = C / NH, Tp = padded<S>(T), hdp = padded<S>(hd);
   const S scale = S(1) / std::sqrt(S(hd));
-  const bool use_avx2 = std::is_same_v<S, float> && cpu_kernels() == CpuKernels::Avx2Fma;
+  const bool use_avx2 = avx2_set<S>();
   for_ranges(B * NH, parts_if(B * NH > 1 && double(B) * T * T * C > 1e6), [&](int64_t bh0, int64_t bh1) {
     // Per part: K^T (hd, Tp), V (T, hdp), scores (T, Tp), masked probabilities (T, Tp), y (T, hdp),
     // padded to whole packets.

@@ -2,6 +2,7 @@
 #include "miso/parallel.hpp"
 
 #include "host/core/free_cores.hpp"
+#include "host/core/share_judge.hpp"
 
 #include <omp.h>
 
@@ -36,9 +37,6 @@ using Clock = std::chrono::steady_clock;
 constexpr auto kWorkerSpin = std::chrono::microseconds(200);
 // How long the caller polls for the last started items before it yields its core to them.
 constexpr auto kCallerSpin = std::chrono::microseconds(20);
-// A loop at least this long on the caller alone, with no worker taking an item, means the workers
-// are not getting a core (see Pool::judge).
-constexpr auto kNoHelpIsLoad = std::chrono::microseconds(100);
 
 struct Job {
   const std::function<void(int64_t)>* fn = nullptr;
@@ -141,25 +139,11 @@ class Pool {
   }
 
  private:
-  // After a shared loop of `items`: the caller ran `own` of them in `own_time`, then waited `wait`
-  // for the workers' last ones. Sharing lost if that wait exceeds what the workers' items would
-  // have cost the caller (a worker descheduled mid-item on a loaded machine), or if no worker took
-  // an item at all (it is not getting a core, and waking or polling it takes the caller's);
-  // then loops run serially for a while, 1 ms doubling per consecutive loss up to 128 ms, and
-  // sharing is tried again. Only the schedule changes, never a result.
+  // Pauses sharing when host/core/share_judge.hpp says the loop lost to running alone.
   void judge(int64_t items, int64_t own, bool woke, Clock::duration own_time, Clock::duration wait) {
-    if (own <= 0) return;                // nothing to compare
-    // A worker wakes within ~60 µs and a polling one within ~1 µs: that no worker took part in a
-    // shorter loop says nothing about the load.
-    if (own >= items && own_time < kNoHelpIsLoad) return;
-    const bool lost = own >= items || wait > own_time / own * (items - own);
-    if (!lost) {
-      losses_ = 0;
-      return;
-    }
-    losses_ = std::min(losses_ + 1, 8);
-    const auto pause = std::chrono::milliseconds(1) * (1 << (losses_ - 1));
-    backoff_until_.store((Clock::now() + pause).time_since_epoch().count(), std::memory_order_relaxed);
+    const Clock::duration pause = judge_.after_loop(items, own, woke, own_time, wait);
+    if (pause > Clock::duration::zero())
+      backoff_until_.store((Clock::now() + pause).time_since_epoch().count(), std::memory_order_relaxed);
   }
 
   void work(uint64_t seen) {
@@ -194,7 +178,7 @@ class Pool {
   std::atomic<int> sleeping_{0};         // changed under mutex_; asleep() reads it without
   std::atomic<int> workers_started_{0};  // workers_.size(), for the same unlocked read
   std::atomic<Clock::rep> backoff_until_{0};
-  int losses_ = 0;  // consecutive lost loops; only the caller holding busy_ touches it
+  host::ShareJudge judge_;  // only the caller holding busy_ touches it
 };
 
 }  // namespace
@@ -223,6 +207,8 @@ int threads_for(int64_t n) {
   return std::max(1, std::min(want, free));
 }
 }  // namespace
+
+int parallel_threads_for(int64_t n) { return threads_for(n); }
 
 void parallel_chunks(int64_t n, const std::function<void(int64_t)>& fn) {
   if (n <= 0) return;

@@ -45,6 +45,12 @@ bool load_aware();
  has finished (the remaining items are skipped). */
 void parallel_for(int64_t n, const std::function<void(int64_t)>& fn);
 
+/*! The threads a parallel_chunks loop of n chunks would run on if it started now: 1 when nested,
+ backing off, or (load_aware()) the machine has no free core for a second thread. For work that is
+ shaped by it (a forward in row bands costs more than one band when run serially); a loop started
+ later may still get fewer. */
+int parallel_threads_for(int64_t n);
+
 /*! parallel_for for n chunks the caller has already judged worth sharing (a product's row blocks,
  an ensemble's members): shared from the first chunk, with no timing. Serial in the same cases
  otherwise. */

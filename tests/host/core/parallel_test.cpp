@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "host/core/free_cores.hpp"
+#include "host/core/share_judge.hpp"
 #include "miso/options.hpp"
 #include "miso/parallel.hpp"
 #include "miso/sampling.hpp"
@@ -192,6 +193,47 @@ TEST(FreeCores, IsAPlausibleCoreCount) {
   EXPECT_TRUE(latest == latest) << "NaN";
   EXPECT_GE(latest, 0.0);
   EXPECT_LE(latest, cores + 0.5) << "more free cores than the machine has";
+}
+
+// The pool's decision to pause sharing (host/core/share_judge.hpp), fed measured-looking times: no
+// clock is read, so these hold on any machine.
+using std::chrono::microseconds;
+using std::chrono::milliseconds;
+using miso::host::ShareJudge;
+
+TEST(ShareJudge, AWokenWorkerComingLateNeverPauses) {
+  ShareJudge j;
+  for (int i = 0; i < 100; ++i) EXPECT_EQ(j.after_loop(2, 1, true, microseconds(50), microseconds(500)), ShareJudge::Duration::zero());
+}
+
+TEST(ShareJudge, LateWorkersPauseOnlyOnceTheirLostTimeAddsUpToTheBudget) {
+  ShareJudge j;
+  // Each loop: the caller's item 50 µs, the wait 90 µs, so 40 µs lost per loop; 1 ms after 25 loops.
+  for (int i = 1; i < 25; ++i) EXPECT_EQ(j.after_loop(2, 1, false, microseconds(50), microseconds(90)), ShareJudge::Duration::zero()) << i;
+  EXPECT_EQ(j.after_loop(2, 1, false, microseconds(50), microseconds(90)), milliseconds(1));
+  // A won loop (the wait within what the worker's item would have cost the caller) forgets the losses.
+  for (int i = 1; i < 25; ++i) j.after_loop(2, 1, false, microseconds(50), microseconds(90));
+  EXPECT_EQ(j.after_loop(2, 1, false, microseconds(50), microseconds(10)), ShareJudge::Duration::zero());
+  EXPECT_EQ(j.after_loop(2, 1, false, microseconds(50), microseconds(90)), ShareJudge::Duration::zero());
+}
+
+TEST(ShareJudge, ADescheduledWorkerPausesAtOnceAndPausesDoubleTo128Ms) {
+  ShareJudge j;
+  // A worker that stopped mid-item for a 4 ms time slice.
+  EXPECT_EQ(j.after_loop(2, 1, false, microseconds(50), milliseconds(4)), milliseconds(1));
+  EXPECT_EQ(j.after_loop(2, 1, false, microseconds(50), milliseconds(4)), milliseconds(2));
+  for (int i = 0; i < 10; ++i) j.after_loop(2, 1, false, microseconds(50), milliseconds(4));
+  EXPECT_EQ(j.after_loop(2, 1, false, microseconds(50), milliseconds(4)), milliseconds(128));
+  // Then one won loop starts over from 1 ms.
+  EXPECT_EQ(j.after_loop(4, 2, false, microseconds(100), microseconds(20)), ShareJudge::Duration::zero());
+  EXPECT_EQ(j.after_loop(2, 1, false, microseconds(50), milliseconds(4)), milliseconds(1));
+}
+
+TEST(ShareJudge, NoWorkerInALongLoopPausesAtOnceButAShortOneSaysNothing) {
+  ShareJudge j;
+  EXPECT_EQ(j.after_loop(8, 8, false, microseconds(60), microseconds(0)), ShareJudge::Duration::zero());
+  EXPECT_EQ(j.after_loop(8, 8, false, microseconds(400), microseconds(0)), milliseconds(1));
+  EXPECT_EQ(j.after_loop(8, 0, false, microseconds(0), microseconds(400)), ShareJudge::Duration::zero());  // caller ran none
 }
 
 }  // namespace

@@ -42,19 +42,26 @@ void set_counters(benchmark::State& st, int B, int K, double flops_per_sample) {
   st.counters["FLOPS"] = benchmark::Counter(double(st.iterations()) * B * flops_per_sample, benchmark::Counter::kIsRate);
 }
 
-void BM_cpu_forward_multi(benchmark::State& st) {
+// packed: the Linear weights packed once before the loop (pack_linears), as a planner's model does;
+// otherwise every call repacks them (model_forward without a PackedModel).
+void forward_multi(benchmark::State& st, bool packed) {
   const int B = static_cast<int>(st.range(0)), K = static_cast<int>(st.range(1));
   const Model m = make_model("driving", default_config("driving", K), ModelKind::Transformer, 1, 0);
   const auto src = random_input(m.config, B);
   std::vector<float> out(static_cast<size_t>(B) * m.config.src_len * K * m.config.out_dim);
   TransformerContext<float> ctx;
-  transformer_forward(m.config, m.members[0].data(), src.data(), B, out.data(), ctx);  // sizes ctx
+  const PackedLinears<float> linears = pack_linears(m.config, m.members[0].data());
+  const PackedLinears<float>* p = packed ? &linears : nullptr;
+  transformer_forward(m.config, m.members[0].data(), src.data(), B, out.data(), ctx, nullptr, p);  // sizes ctx
   for (auto _ : st) {
-    transformer_forward(m.config, m.members[0].data(), src.data(), B, out.data(), ctx);
+    transformer_forward(m.config, m.members[0].data(), src.data(), B, out.data(), ctx, nullptr, p);
     benchmark::DoNotOptimize(out.data());
   }
   set_counters(st, B, K, forward_flops(m.config));
+  if (packed) st.SetLabel("weights packed once");
 }
+void BM_cpu_forward_multi(benchmark::State& st) { forward_multi(st, false); }
+void BM_cpu_forward_multi_packed(benchmark::State& st) { forward_multi(st, true); }
 
 // The same forward on each CPU kernel set (host/nn/cpu_kernels.hpp), side by side in one run: the
 // set is switched for the benchmark and put back after it.
@@ -101,6 +108,7 @@ void BM_cpu_forward_ensemble(benchmark::State& st) {
       ->Unit(benchmark::kMicrosecond)
 BENCHMARK(BM_cpu_forward_multi) MISO_FORWARD_GRID;
 BENCHMARK(BM_cpu_forward_ensemble) MISO_FORWARD_GRID;
+BENCHMARK(BM_cpu_forward_multi_packed)->ArgsProduct({{1, 64, 1024}, {32}})->ArgNames({"B", "K"})->UseRealTime()->MinTime(0.1)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_cpu_forward_kernels_generic)->ArgsProduct({{1, 64}, {32}})->ArgNames({"B", "K"})->UseRealTime()->MinTime(0.1)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_cpu_forward_kernels_avx2)->ArgsProduct({{1, 64}, {32}})->ArgNames({"B", "K"})->UseRealTime()->MinTime(0.1)->Unit(benchmark::kMicrosecond);
 #undef MISO_FORWARD_GRID

@@ -42,8 +42,10 @@ Proposer model_proposer(const InitializerSetup& s, const std::string& file, int 
 }
 
 Proposer model_proposer(std::shared_ptr<const nn::Model> model) {
-  return [model](const InitializerInput& in) {
-    return nn::predict_candidates(*model, in.x0, in.reference, in.ws_controls, in.ws_states, in.B);
+  // The model predicts at every step: its weights packed for the CPU forward once, here.
+  std::shared_ptr<const nn::PackedModel> packed = nn::pack_model(*model);
+  return [model, packed](const InitializerInput& in) {
+    return nn::predict_candidates(*model, in.x0, in.reference, in.ws_controls, in.ws_states, in.B, packed.get());
   };
 }
 

@@ -26,6 +26,7 @@
 
 #include "host/nn/cpu_kernels.hpp"
 #include "kernels/common/dropout.hpp"
+#include "miso/error.hpp"
 #include "miso/parallel.hpp"
 
 namespace miso::nn {
@@ -158,21 +159,20 @@ void invariant_gemm(const S* a, int64_t lda, const S* b, int64_t ldb, int depth,
   gemm_last_rows<S, MR - 1>(static_cast<int>(rows - r), a + r * lda, lda, b, ldb, depth, cp, c + r * ldc, ldc);
 }
 
-// w (OC, IC) -> wt (IC, padded(OC)), zero in the padding: PS x PS blocks through packet transposes
-// (the forward repacks every weight on every call, which costs about a tenth of a B = 1 forward
-// element by element), the edges element by element.
+// w (OC, IC) -> wt (IC, ocp) for o < OC: PS x PS blocks through packet transposes (element by element,
+// a forward that repacks every weight on every call spent about a tenth of a B = 1 forward here), the
+// edges element by element.
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wignored-attributes"  // PacketBlock<__m128>: the vector type's attributes, as inside Eigen
 template <class S>
-std::vector<S> pack_transposed(const S* w, int OC, int IC) {
+void pack_transposed(const S* w, int OC, int IC, S* wt, int ocp) {
   using P = Packet<S>;
   constexpr int PS = kPacket<S>;
-  const int ocp = padded<S>(OC), ob = OC / PS * PS, kb = IC / PS * PS;
-  std::vector<S> wt(static_cast<size_t>(IC) * ocp, S(0));
+  const int ob = OC / PS * PS, kb = IC / PS * PS;
   if constexpr (std::is_same_v<S, float>) {
     if (avx2_set<S>()) {  // the same values, by 8 x 8 transposes
-      avx2::pack_transposed(w, OC, IC, wt.data(), ocp);
-      return wt;
+      avx2::pack_transposed(w, OC, IC, wt, ocp);
+      return;
     }
   }
   for (int o = 0; o < ob; o += PS)
@@ -180,20 +180,38 @@ std::vector<S> pack_transposed(const S* w, int OC, int IC) {
       Eigen::internal::PacketBlock<P, PS> blk;
       for (int i = 0; i < PS; ++i) blk.packet[i] = Eigen::internal::ploadu<P>(w + static_cast<size_t>(o + i) * IC + k);
       Eigen::internal::ptranspose(blk);
-      for (int i = 0; i < PS; ++i) Eigen::internal::pstoreu(wt.data() + static_cast<size_t>(k + i) * ocp + o, blk.packet[i]);
+      for (int i = 0; i < PS; ++i) Eigen::internal::pstoreu(wt + static_cast<size_t>(k + i) * ocp + o, blk.packet[i]);
     }
   for (int o = 0; o < OC; ++o)
     for (int k = o < ob ? kb : 0; k < IC; ++k) wt[static_cast<size_t>(k) * ocp + o] = w[static_cast<size_t>(o) * IC + k];
-  return wt;
 }
 #pragma GCC diagnostic pop
 
 }  // namespace
 
 template <class S>
+int linear_packed_stride(int OC) {
+  return padded<S>(OC);
+}
+
+template <class S>
+void linear_pack_weight(S* wt, const S* w, int OC, int IC) {
+  const int ocp = padded<S>(OC);
+  for (int k = 0; k < IC; ++k) std::fill(wt + static_cast<size_t>(k) * ocp + OC, wt + static_cast<size_t>(k + 1) * ocp, S(0));
+  pack_transposed(w, OC, IC, wt, ocp);
+}
+
+template <class S>
 void linear_forward(S* out, const S* inp, const S* w, const S* b, int N, int IC, int OC) {
   if (N <= 0) return;
-  const std::vector<S> wt = pack_transposed(w, OC, IC);
+  std::vector<S> wt(static_cast<size_t>(IC) * padded<S>(OC));
+  linear_pack_weight(wt.data(), w, OC, IC);
+  linear_forward_packed(out, inp, wt.data(), b, N, IC, OC);
+}
+
+template <class S>
+void linear_forward_packed(S* out, const S* inp, const S* wt, const S* b, int N, int IC, int OC) {
+  if (N <= 0) return;
   const int ocp = padded<S>(OC);
   // Rows are independent (the product is batch-invariant), so the forward splits finer than the
   // backward: blocks of 8 rows claimed one by one, so that the caller takes the blocks of a worker
@@ -202,12 +220,19 @@ void linear_forward(S* out, const S* inp, const S* w, const S* b, int N, int IC,
   miso::parallel_chunks(nt, [&](int64_t part) {
     int64_t r0, r1;
     split(N, static_cast<int>(part), nt, &r0, &r1);
-    // Blocks of rows through a padded buffer (out has OC columns, the kernel writes whole packets).
+    if (ocp == OC) {  // whole vectors: the kernel writes out's rows itself
+      invariant_gemm(inp + r0 * IC, IC, wt, ocp, IC, OC, out + r0 * OC, OC, r1 - r0);
+      if (b)
+        for (int64_t r = r0; r < r1; ++r)
+          for (int o = 0; o < OC; ++o) out[r * OC + o] += b[o];
+      return;
+    }
+    // Otherwise blocks of rows through a padded buffer (out has OC columns, the kernel writes whole packets).
     constexpr int64_t kRows = 64;
     std::vector<S> buf(static_cast<size_t>(std::min<int64_t>(kRows, std::max<int64_t>(r1 - r0, 0))) * ocp);
     for (int64_t q = r0; q < r1; q += kRows) {
       const int64_t n = std::min(kRows, r1 - q);
-      invariant_gemm(inp + q * IC, IC, wt.data(), ocp, IC, OC, buf.data(), ocp, n);
+      invariant_gemm(inp + q * IC, IC, wt, ocp, IC, OC, buf.data(), ocp, n);
       for (int64_t i = 0; i < n; ++i) {
         S* y = out + (q + i) * OC;
         const S* acc = buf.data() + i * ocp;
@@ -326,62 +351,89 @@ void gelu_backward(S* dinp, const S* inp, const S* dout, int64_t n) {
   });
 }
 
+namespace {
+// One head of one batch item, query rows [t0, t1): the rows of att and out those queries own. Each
+// row is the same operations whichever rows are asked for (the products are row-invariant).
+// Buffers: K^T (hd, Tp), V (T, hdp), scores (T, Tp), masked probabilities (T, Tp), y (T, hdp),
+// padded to whole packets.
 template <class S>
-void attention_forward(S* out, S* att, const S* qkv, const S* att_mask, int B, int T, int C, int NH) {
+struct AttentionBuffers {
+  std::vector<S> kt, v, sc, pm, y;
+  AttentionBuffers(int T, int hd)
+      : kt(static_cast<size_t>(hd) * padded<S>(T), S(0)), v(static_cast<size_t>(T) * padded<S>(hd), S(0)),
+        sc(static_cast<size_t>(T) * padded<S>(T), S(0)), pm(static_cast<size_t>(T) * padded<S>(T), S(0)),
+        y(static_cast<size_t>(T) * padded<S>(hd)) {}
+};
+template <class S>
+void attention_head(S* out, S* att, const S* qkv, const S* att_mask, int b, int h, int t0, int t1, int T, int C, int NH,
+                    AttentionBuffers<S>& buf) {
   using P = Packet<S>;
   constexpr int PS = kPacket<S>;
-  const int hd = C / NH, Tp = padded<S>(T), hdp = padded<S>(hd);
+  const int hd = C / NH, Tp = padded<S>(T), hdp = padded<S>(hd), rows = t1 - t0;
   const S scale = S(1) / std::sqrt(S(hd));
-  const bool use_avx2 = avx2_set<S>();
-  for_ranges(B * NH, parts_if(B * NH > 1 && double(B) * T * T * C > 1e6), [&](int64_t bh0, int64_t bh1) {
-    // Per part: K^T (hd, Tp), V (T, hdp), scores (T, Tp), masked probabilities (T, Tp), y (T, hdp),
-    // padded to whole packets.
-    std::vector<S> kt(static_cast<size_t>(hd) * Tp, S(0)), v(static_cast<size_t>(T) * hdp, S(0)),
-        sc(static_cast<size_t>(T) * Tp, S(0)), pm(static_cast<size_t>(T) * Tp, S(0)), y(static_cast<size_t>(T) * hdp);
-    for (int bh = static_cast<int>(bh0); bh < bh1; ++bh) {
-      const int b = bh / NH, h = bh % NH;
-      const S* base = qkv + static_cast<int64_t>(b) * T * 3 * C;
-      const S* Q = base + h * hd;
-      for (int j = 0; j < T; ++j) {
-        const S* kj = base + static_cast<int64_t>(j) * 3 * C + C + h * hd;
-        for (int d = 0; d < hd; ++d) kt[static_cast<size_t>(d) * Tp + j] = kj[d];
-        std::copy(kj + C, kj + C + hd, v.data() + static_cast<size_t>(j) * hdp);
+  const int64_t bh = static_cast<int64_t>(b) * NH + h;
+  const S* base = qkv + static_cast<int64_t>(b) * T * 3 * C;
+  const S* Q = base + static_cast<int64_t>(t0) * 3 * C + h * hd;
+  for (int j = 0; j < T; ++j) {
+    const S* kj = base + static_cast<int64_t>(j) * 3 * C + C + h * hd;
+    for (int d = 0; d < hd; ++d) buf.kt[static_cast<size_t>(d) * Tp + j] = kj[d];
+    std::copy(kj + C, kj + C + hd, buf.v.data() + static_cast<size_t>(j) * hdp);
+  }
+  // scores = (Q K^T) * scale, then softmax by rows: exp in packets over the whole padded row
+  // (the padding's values are never read), max and sum in index order.
+  invariant_gemm(Q, 3 * C, buf.kt.data(), Tp, hd, T, buf.sc.data(), Tp, rows);
+  for (int i = 0; i < rows; ++i) {
+    const int64_t row = bh * T * T + static_cast<int64_t>(t0 + i) * T;  // of att and att_mask
+    S* s = buf.sc.data() + static_cast<size_t>(i) * Tp;
+    S* prow = att + row;
+    S* mrow = buf.pm.data() + static_cast<size_t>(i) * Tp;
+    const S* mask = att_mask ? att_mask + row : nullptr;
+    if constexpr (std::is_same_v<S, float>) {
+      if (avx2_set<S>()) {
+        avx2::softmax_row(s, T, scale, prow, mrow, mask);
+        continue;
       }
-      // scores = (Q K^T) * scale, then softmax by rows: exp in packets over the whole padded row
-      // (the padding's values are never read), max and sum in index order.
-      invariant_gemm(Q, 3 * C, kt.data(), Tp, hd, T, sc.data(), Tp, T);
-      S* Prow0 = att + static_cast<int64_t>(bh) * T * T;
-      for (int i = 0; i < T; ++i) {
-        S* s = sc.data() + static_cast<size_t>(i) * Tp;
-        if constexpr (std::is_same_v<S, float>) {
-          if (use_avx2) {
-            const S* mask = att_mask ? att_mask + static_cast<int64_t>(bh) * T * T + static_cast<int64_t>(i) * T : nullptr;
-            avx2::softmax_row(s, T, scale, Prow0 + static_cast<int64_t>(i) * T, pm.data() + static_cast<size_t>(i) * Tp, mask);
-            continue;
-          }
-        }
-        for (int j = 0; j < T; ++j) s[j] *= scale;
-        S mx = s[0];
-        for (int j = 1; j < T; ++j) mx = std::max(mx, s[j]);
-        for (int j = 0; j < T; ++j) s[j] -= mx;
-        for (int j = T; j < Tp; ++j) s[j] = S(0);
-        for (int j = 0; j < Tp; j += PS) Eigen::internal::pstoreu(s + j, Eigen::internal::pexp(Eigen::internal::ploadu<P>(s + j)));
-        S sum = 0;
-        for (int j = 0; j < T; ++j) sum += s[j];
-        S* prow = Prow0 + static_cast<int64_t>(i) * T;
-        S* mrow = pm.data() + static_cast<size_t>(i) * Tp;
-        const S* mask = att_mask ? att_mask + static_cast<int64_t>(bh) * T * T + static_cast<int64_t>(i) * T : nullptr;
-        for (int j = 0; j < T; ++j) {
-          prow[j] = s[j] / sum;
-          mrow[j] = mask ? prow[j] * mask[j] : prow[j];
-        }
-      }
-      // y = (P .* mask) V
-      invariant_gemm(pm.data(), Tp, v.data(), hdp, T, hd, y.data(), hdp, T);
-      S* Y = out + static_cast<int64_t>(b) * T * C + h * hd;
-      for (int i = 0; i < T; ++i) std::copy(y.data() + static_cast<size_t>(i) * hdp, y.data() + static_cast<size_t>(i) * hdp + hd, Y + static_cast<int64_t>(i) * C);
     }
+    for (int j = 0; j < T; ++j) s[j] *= scale;
+    S mx = s[0];
+    for (int j = 1; j < T; ++j) mx = std::max(mx, s[j]);
+    for (int j = 0; j < T; ++j) s[j] -= mx;
+    for (int j = T; j < Tp; ++j) s[j] = S(0);
+    for (int j = 0; j < Tp; j += PS) Eigen::internal::pstoreu(s + j, Eigen::internal::pexp(Eigen::internal::ploadu<P>(s + j)));
+    S sum = 0;
+    for (int j = 0; j < T; ++j) sum += s[j];
+    for (int j = 0; j < T; ++j) {
+      prow[j] = s[j] / sum;
+      mrow[j] = mask ? prow[j] * mask[j] : prow[j];
+    }
+  }
+  // y = (P .* mask) V
+  invariant_gemm(buf.pm.data(), Tp, buf.v.data(), hdp, T, hd, buf.y.data(), hdp, rows);
+  S* Y = out + (static_cast<int64_t>(b) * T + t0) * C + h * hd;
+  for (int i = 0; i < rows; ++i)
+    std::copy(buf.y.data() + static_cast<size_t>(i) * hdp, buf.y.data() + static_cast<size_t>(i) * hdp + hd, Y + static_cast<int64_t>(i) * C);
+}
+}  // namespace
+
+template <class S>
+void attention_forward(S* out, S* att, const S* qkv, const S* att_mask, int B, int T, int C, int NH) {
+  for_ranges(B * NH, parts_if(B * NH > 1 && double(B) * T * T * C > 1e6), [&](int64_t bh0, int64_t bh1) {
+    AttentionBuffers<S> buf(T, C / NH);
+    for (int bh = static_cast<int>(bh0); bh < bh1; ++bh) attention_head(out, att, qkv, att_mask, bh / NH, bh % NH, 0, T, T, C, NH, buf);
   });
+}
+
+template <class S>
+void attention_forward_rows(S* out, S* att, const S* qkv, int B, int T, int C, int NH, int64_t r0, int64_t r1) {
+  MISO_CHECK(0 <= r0 && r0 <= r1 && r1 <= static_cast<int64_t>(B) * T, "attention_forward_rows: rows [", r0, ", ", r1,
+             ") outside the batch's ", static_cast<int64_t>(B) * T);
+  AttentionBuffers<S> buf(T, C / NH);
+  for (int64_t r = r0; r < r1;) {  // the rows of one batch item at a time
+    const int b = static_cast<int>(r / T), t0 = static_cast<int>(r - static_cast<int64_t>(b) * T);
+    const int t1 = static_cast<int>(std::min<int64_t>(T, r1 - static_cast<int64_t>(b) * T));
+    for (int h = 0; h < NH; ++h) attention_head(out, att, qkv, static_cast<const S*>(nullptr), b, h, t0, t1, T, C, NH, buf);
+    r += t1 - t0;
+  }
 }
 
 template <class S>
@@ -446,12 +498,16 @@ void dropout_backward(S* dinp, const S* dout, const S* mask, int64_t n) {
 
 #define MISO_NN_LAYERS_INSTANTIATE(S)                                                                              \
   template void linear_forward<S>(S*, const S*, const S*, const S*, int, int, int);                               \
+  template int linear_packed_stride<S>(int);                                                                      \
+  template void linear_pack_weight<S>(S*, const S*, int, int);                                                    \
+  template void linear_forward_packed<S>(S*, const S*, const S*, const S*, int, int, int);                        \
   template void linear_backward<S>(S*, S*, S*, const S*, const S*, const S*, int, int, int, GradientMode);        \
   template void layernorm_forward<S>(S*, S*, S*, const S*, const S*, int, int);                                   \
   template void layernorm_backward<S>(S*, S*, const S*, const S*, const S*, const S*, const S*, int, int, GradientMode); \
   template void gelu_forward<S>(S*, const S*, int64_t);                                                           \
   template void gelu_backward<S>(S*, const S*, const S*, int64_t);                                                \
   template void attention_forward<S>(S*, S*, const S*, const S*, int, int, int, int);                             \
+  template void attention_forward_rows<S>(S*, S*, const S*, int, int, int, int, int64_t, int64_t);               \
   template void attention_backward<S>(S*, const S*, const S*, const S*, const S*, int, int, int, int);            \
   template void dropout_mask<S>(S*, int64_t, double, uint64_t, uint32_t, uint32_t, int64_t);                     \
   template void dropout_forward<S>(S*, const S*, const S*, int64_t);                                              \

@@ -15,6 +15,14 @@ enum class GradientMode { Ignore, Overwrite, Accumulate };
 //! out (N, OC) = inp (N, IC) W^T + b. w: (OC, IC) as torch's nn.Linear; b: (OC) or nullptr.
 template <class S>
 void linear_forward(S* out, const S* inp, const S* w, const S* b, int N, int IC, int OC);
+//! W as linear_forward's products read it, for a weight used many times: wt (IC, linear_packed_stride(OC))
+//! = W^T, zero in the padding columns. linear_forward_packed(out, inp, wt, ...) is linear_forward bit for bit.
+template <class S>
+int linear_packed_stride(int OC);
+template <class S>
+void linear_pack_weight(S* wt, const S* w, int OC, int IC);
+template <class S>
+void linear_forward_packed(S* out, const S* inp, const S* wt, const S* b, int N, int IC, int OC);
 //! dinp (N, IC) += dout W (dinp may be nullptr); dw (OC, IC) <- dout^T inp; db (OC) <- column sums.
 template <class S>
 void linear_backward(S* dinp, S* dw, S* db, const S* dout, const S* inp, const S* w, int N, int IC, int OC, GradientMode mode);
@@ -37,6 +45,10 @@ void gelu_backward(S* dinp, const S* inp, const S* dout, int64_t n);
 //! att_mask (B, NH, T, T) or nullptr: dropout multipliers applied to att before att v; out (B, T, C).
 template <class S>
 void attention_forward(S* out, S* att, const S* qkv, const S* att_mask, int B, int T, int C, int NH);
+//! attention_forward without dropout for the query rows [r0, r1) of the B*T rows only: their rows of
+//! out and of att (every key's k and v read), the same values as the whole call gives them.
+template <class S>
+void attention_forward_rows(S* out, S* att, const S* qkv, int B, int T, int C, int NH, int64_t r0, int64_t r1);
 //! dqkv (B, T, 3C) += the gradient of out w.r.t. qkv, given dout (B, T, C) and the forward's att.
 template <class S>
 void attention_backward(S* dqkv, const S* dout, const S* qkv, const S* att, const S* att_mask, int B, int T, int C, int NH);

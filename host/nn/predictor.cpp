@@ -36,14 +36,14 @@ std::vector<float> network_input(const Model& model, const float* x0s, const flo
 }
 
 std::vector<float> predict_candidates(const Model& model, const float* x0s, const float* refs, const float* ws_controls,
-                                      const float* ws_states, int B) {
+                                      const float* ws_states, int B, const PackedModel* packed) {
   MISO_CHECK(B >= 0, "predict_candidates: negative batch");
   MISO_CHECK(!model.members.empty(), "predict_candidates: the model has no weights");
   const TaskShape ts = task_shape(model.task);
   const int nu = ts.nu, H = ts.horizon, K = model.candidates();
   const std::vector<float> src = network_input(model, x0s, refs, ws_controls, ws_states, B);
   std::vector<float> y(static_cast<size_t>(B) * H * K * nu);
-  model_forward(model, src.data(), B, y.data());
+  model_forward(model, src.data(), B, y.data(), packed);
   // (B, H, K, nu) standardized -> (B, K, H, nu) physical
   std::vector<float> out(y.size());
   for (int b = 0; b < B; ++b)

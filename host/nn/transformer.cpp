@@ -3,9 +3,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 
 #include "kernels/common/philox.hpp"
 #include "miso/error.hpp"
+#include "miso/parallel.hpp"
 #include "miso/task_registry.hpp"
 
 namespace miso::nn {
@@ -125,31 +127,85 @@ enum Site : uint32_t { kAttProb = 0, kAttResid = 1, kMlpResid = 2 };
 }  // namespace
 
 template <class S>
+PackedLinears<S> pack_linears(const TransformerConfig& c, const S* params) {
+  check_config(c);
+  const auto W = carve_tensors<const S*>(c, params);
+  const int C = c.n_embd, OUT = c.K * c.out_dim;
+  PackedLinears<S> p;
+  p.source = params;
+  p.source_count = param_count(c);
+  int64_t size = 0;
+  auto place = [&](int OC, int IC) {
+    const int64_t at = size;
+    size += static_cast<int64_t>(IC) * linear_packed_stride<S>(OC);
+    return at;
+  };
+  p.enc = place(C, c.src_dim);
+  p.layers.resize(c.n_layer);
+  for (auto& L : p.layers) {
+    L.qkv = place(3 * C, C);
+    L.proj = place(C, C);
+    L.fc = place(4 * C, C);
+    L.mlp = place(C, 4 * C);
+  }
+  p.dec = place(OUT, C);
+  p.data.resize(static_cast<size_t>(size));
+  S* d = p.data.data();
+  linear_pack_weight(d + p.enc, W.enc_w, C, c.src_dim);
+  for (int l = 0; l < c.n_layer; ++l) {
+    const auto& L = W.layers[l];
+    const auto& P = p.layers[l];
+    linear_pack_weight(d + P.qkv, L.qkv_w, 3 * C, C);
+    linear_pack_weight(d + P.proj, L.proj_w, C, C);
+    linear_pack_weight(d + P.fc, L.fc_w, 4 * C, C);
+    linear_pack_weight(d + P.mlp, L.mlp_w, C, 4 * C);
+  }
+  linear_pack_weight(d + p.dec, W.dec_w, OUT, C);
+  return p;
+}
+
+namespace {
+// Bands of token rows for an eval-mode forward: each band runs every layer on its own rows, and the
+// bands meet only where attention reads every token's keys and values (once per layer). One pool
+// loop per layer instead of one per product; every row still gets the same operations, so the
+// outputs are those of one band. Small forwards gain the most: at B = 1 the products' own split lost
+// on 2 threads, the bands run 1.7x faster (bench/results/2026-12-18_cpu_forward_bands.md).
+// Only as many bands as the pool would run at once now: bands run one after the other cost more
+// than one band (a B = 1 driving forward in 2 bands on one thread: 378 vs 345 µs).
+int forward_bands(int64_t rows, double flops_per_layer) {
+  if (rows < 16 || flops_per_layer < 1e6) return 1;
+  return miso::parallel_threads_for(std::min<int64_t>(miso::parallel_threads(), rows / 8));
+}
+// [begin, end) of band i of n over `rows` rows, in multiples of 4 rows (the products' row tile).
+void band(int64_t rows, int i, int n, int64_t* begin, int64_t* end) {
+  const int64_t quads = (rows + 3) / 4;
+  *begin = std::min(rows, quads * i / n * 4);
+  *end = std::min(rows, quads * (i + 1) / n * 4);
+}
+}  // namespace
+
+template <class S>
 void transformer_forward(const TransformerConfig& c, const S* params, const S* src, int B, S* out, TransformerContext<S>& ctx,
-                         const DropoutRng* dropout) {
+                         const DropoutRng* dropout, const PackedLinears<S>* packed) {
   check_config(c);
   MISO_CHECK(B >= 0, "transformer_forward: negative batch");
+  MISO_CHECK(!packed || (packed->source == params && packed->source_count == param_count(c) &&
+                         static_cast<int>(packed->layers.size()) == c.n_layer),
+             "transformer_forward: the packed weights were made from other parameters or another configuration");
   const auto W = carve_tensors<const S*>(c, params);
   const int T = c.src_len, C = c.n_embd, NH = c.n_head, N = B * T, OUT = c.K * c.out_dim;
   const size_t NC = static_cast<size_t>(N) * C;
   const bool train = dropout != nullptr && c.dropout > 0;
+  // Bands need the weights packed once (each band's products would repack them all; packing them
+  // here per call cost more than the bands gained: 530 vs 410 µs at B = 1 on 2 threads).
+  const int bands = train || !packed ? 1 : forward_bands(N, 24.0 * N * C * C);
   ctx.B = B;
   ctx.training = train;
   ctx.src.assign(src, src + static_cast<size_t>(N) * c.src_dim);
   ensure(ctx.x0, NC);
   ctx.layers.resize(c.n_layer);
-
-  // Embedding with bias, plus learned positions scaled by n_embd^-1/2.
-  linear_forward(ctx.x0.data(), src, W.enc_w, W.enc_b, N, c.src_dim, C);
-  const S pos_scale = S(1) / std::sqrt(S(C));
-  for (int b = 0; b < B; ++b)
-    for (int t = 0; t < T; ++t)
-      for (int ch = 0; ch < C; ++ch) ctx.x0[(static_cast<size_t>(b) * T + t) * C + ch] += pos_scale * W.pos[t * C + ch];
-
-  const S* x = ctx.x0.data();
   for (int l = 0; l < c.n_layer; ++l) {
     auto& A = ctx.layers[l];
-    const auto& L = W.layers[l];
     ensure(A.ln1, NC); ensure(A.ln1_mean, N); ensure(A.ln1_rstd, N); ensure(A.qkv, 3 * NC);
     ensure(A.att, static_cast<size_t>(B) * NH * T * T); ensure(A.atty, NC); ensure(A.res1, NC);
     ensure(A.ln2, NC); ensure(A.ln2_mean, N); ensure(A.ln2_rstd, N); ensure(A.fch, 4 * NC); ensure(A.fch_gelu, 4 * NC);
@@ -164,27 +220,74 @@ void transformer_forward(const TransformerConfig& c, const S* params, const S* s
     } else {
       A.att_mask.clear(); A.proj_mask.clear(); A.mlp_mask.clear();
     }
-    // h = h + drop(proj(attn(LN1(h))))
-    layernorm_forward(A.ln1.data(), A.ln1_mean.data(), A.ln1_rstd.data(), x, L.ln1_w, N, C);
-    linear_forward(A.qkv.data(), A.ln1.data(), L.qkv_w, static_cast<const S*>(nullptr), N, C, 3 * C);
-    attention_forward(A.atty.data(), A.att.data(), A.qkv.data(), train ? A.att_mask.data() : static_cast<const S*>(nullptr), B, T, C, NH);
-    linear_forward(A.res1.data(), A.atty.data(), L.proj_w, static_cast<const S*>(nullptr), N, C, C);
-    if (train) dropout_forward(A.res1.data(), A.res1.data(), A.proj_mask.data(), static_cast<int64_t>(NC));
-    for (size_t i = 0; i < NC; ++i) A.res1[i] += x[i];
-    // h = h + drop(mlp(LN2(h)))
-    layernorm_forward(A.ln2.data(), A.ln2_mean.data(), A.ln2_rstd.data(), A.res1.data(), L.ln2_w, N, C);
-    linear_forward(A.fch.data(), A.ln2.data(), L.fc_w, static_cast<const S*>(nullptr), N, C, 4 * C);
-    gelu_forward(A.fch_gelu.data(), A.fch.data(), static_cast<int64_t>(4 * NC));
-    linear_forward(A.res2.data(), A.fch_gelu.data(), L.mlp_w, static_cast<const S*>(nullptr), N, 4 * C, C);
-    if (train) dropout_forward(A.res2.data(), A.res2.data(), A.mlp_mask.data(), static_cast<int64_t>(NC));
-    for (size_t i = 0; i < NC; ++i) A.res2[i] += A.res1[i];
-    x = A.res2.data();
   }
-  // No final LayerNorm (ln_f is unused in the reference); decoder with bias.
   ensure(ctx.out, static_cast<size_t>(N) * OUT);
-  linear_forward(ctx.out.data(), x, W.dec_w, W.dec_b, N, C, OUT);
-  if (c.output_tanh)
-    for (auto& v : ctx.out) v = std::tanh(v);
+
+  // A Linear on rows [r0, r1) through its packed weight when there is one (packed_at: its offset in packed->data).
+  auto linear = [packed](S* y, const S* x, const S* w, int64_t packed_at, const S* bias, int64_t r0, int64_t r1, int IC, int OC) {
+    const int n = static_cast<int>(r1 - r0);
+    if (packed) linear_forward_packed(y + r0 * OC, x + r0 * IC, packed->data.data() + packed_at, bias, n, IC, OC);
+    else linear_forward(y + r0 * OC, x + r0 * IC, w, bias, n, IC, OC);
+  };
+  auto offsets = [packed](int l) { return packed ? packed->layers[l] : typename PackedLinears<S>::Layer{}; };
+  auto layer_input = [&](int l) -> const S* { return l == 0 ? ctx.x0.data() : ctx.layers[l - 1].res2.data(); };
+  // What follows a layer's input on rows [r0, r1): LN1 and q, k, v of layer l, or (l = n_layer) the
+  // decoder with bias (no final LayerNorm: ln_f is unused in the reference).
+  auto open_layer = [&](int l, int64_t r0, int64_t r1) {
+    const S* x = layer_input(l);
+    if (l == c.n_layer) {
+      linear(ctx.out.data(), x, W.dec_w, packed ? packed->dec : 0, W.dec_b, r0, r1, C, OUT);
+      if (c.output_tanh)
+        for (int64_t i = r0 * OUT; i < r1 * OUT; ++i) ctx.out[i] = std::tanh(ctx.out[i]);
+      return;
+    }
+    auto& A = ctx.layers[l];
+    layernorm_forward(A.ln1.data() + r0 * C, A.ln1_mean.data() + r0, A.ln1_rstd.data() + r0, x + r0 * C, W.layers[l].ln1_w,
+                      static_cast<int>(r1 - r0), C);
+    linear(A.qkv.data(), A.ln1.data(), W.layers[l].qkv_w, offsets(l).qkv, nullptr, r0, r1, C, 3 * C);
+  };
+  // Embedding with bias, plus learned positions scaled by n_embd^-1/2; then layer 0's start.
+  auto embed = [&](int64_t r0, int64_t r1) {
+    linear(ctx.x0.data(), src, W.enc_w, packed ? packed->enc : 0, W.enc_b, r0, r1, c.src_dim, C);
+    const S pos_scale = S(1) / std::sqrt(S(C));
+    for (int64_t r = r0; r < r1; ++r)
+      for (int ch = 0; ch < C; ++ch) ctx.x0[static_cast<size_t>(r) * C + ch] += pos_scale * W.pos[(r % T) * C + ch];
+    open_layer(0, r0, r1);
+  };
+  // The rest of layer l on rows [r0, r1), then the next one's start:
+  // h = h + drop(proj(attn(LN1(h)))), h = h + drop(mlp(LN2(h))).
+  auto finish_layer = [&](int l, int64_t r0, int64_t r1) {
+    auto& A = ctx.layers[l];
+    const auto& L = W.layers[l];
+    const auto at = offsets(l);
+    const S* x = layer_input(l);
+    const int n = static_cast<int>(r1 - r0);
+    const size_t a = static_cast<size_t>(r0) * C, e = static_cast<size_t>(r1) * C;
+    if (bands == 1)  // all rows, the heads shared out
+      attention_forward(A.atty.data(), A.att.data(), A.qkv.data(), train ? A.att_mask.data() : nullptr, B, T, C, NH);
+    else
+      attention_forward_rows(A.atty.data(), A.att.data(), A.qkv.data(), B, T, C, NH, r0, r1);
+    linear(A.res1.data(), A.atty.data(), L.proj_w, at.proj, nullptr, r0, r1, C, C);
+    if (train) dropout_forward(A.res1.data(), A.res1.data(), A.proj_mask.data(), static_cast<int64_t>(NC));
+    for (size_t i = a; i < e; ++i) A.res1[i] += x[i];
+    layernorm_forward(A.ln2.data() + r0 * C, A.ln2_mean.data() + r0, A.ln2_rstd.data() + r0, A.res1.data() + a, L.ln2_w, n, C);
+    linear(A.fch.data(), A.ln2.data(), L.fc_w, at.fc, nullptr, r0, r1, C, 4 * C);
+    gelu_forward(A.fch_gelu.data() + 4 * a, A.fch.data() + 4 * a, static_cast<int64_t>(4 * (e - a)));
+    linear(A.res2.data(), A.fch_gelu.data(), L.mlp_w, at.mlp, nullptr, r0, r1, 4 * C, C);
+    if (train) dropout_forward(A.res2.data(), A.res2.data(), A.mlp_mask.data(), static_cast<int64_t>(NC));
+    for (size_t i = a; i < e; ++i) A.res2[i] += A.res1[i];
+    open_layer(l + 1, r0, r1);
+  };
+  auto on_bands = [&](const std::function<void(int64_t, int64_t)>& step) {
+    if (bands == 1) return step(0, N);  // the products share themselves out
+    miso::parallel_chunks(bands, [&](int64_t i) {
+      int64_t r0, r1;
+      band(N, static_cast<int>(i), bands, &r0, &r1);
+      step(r0, r1);
+    });
+  };
+  on_bands(embed);
+  for (int l = 0; l < c.n_layer; ++l) on_bands([&](int64_t r0, int64_t r1) { finish_layer(l, r0, r1); });
   std::copy(ctx.out.begin(), ctx.out.end(), out);
 }
 
@@ -260,10 +363,12 @@ template TransformerTensors<double*> carve_tensors<double*>(const TransformerCon
 template TransformerTensors<const double*> carve_tensors<const double*>(const TransformerConfig&, const double*);
 template void init_params<float>(const TransformerConfig&, float*, uint64_t);
 template void init_params<double>(const TransformerConfig&, double*, uint64_t);
+template PackedLinears<float> pack_linears<float>(const TransformerConfig&, const float*);
+template PackedLinears<double> pack_linears<double>(const TransformerConfig&, const double*);
 template void transformer_forward<float>(const TransformerConfig&, const float*, const float*, int, float*, TransformerContext<float>&,
-                                         const DropoutRng*);
+                                         const DropoutRng*, const PackedLinears<float>*);
 template void transformer_forward<double>(const TransformerConfig&, const double*, const double*, int, double*,
-                                          TransformerContext<double>&, const DropoutRng*);
+                                          TransformerContext<double>&, const DropoutRng*, const PackedLinears<double>*);
 template void transformer_backward<float>(const TransformerConfig&, const float*, TransformerContext<float>&, const float*, float*,
                                           GradientMode, float*);
 template void transformer_backward<double>(const TransformerConfig&, const double*, TransformerContext<double>&, const double*,

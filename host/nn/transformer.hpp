@@ -83,11 +83,33 @@ struct TransformerContext {
   std::vector<S> scratch; //!< backward work space
 };
 
+//! The Linear weights of one parameter array packed once for linear_forward_packed (offsets into
+//! data), with the array they were packed from: a forward given them with other weights refuses.
+template <class S>
+struct PackedLinears {
+  const S* source = nullptr;
+  int64_t source_count = 0;
+  std::vector<S> data;
+  int64_t enc = 0, dec = 0;
+  struct Layer {
+    int64_t qkv = 0, proj = 0, fc = 0, mlp = 0;
+  };
+  std::vector<Layer> layers;
+};
+template <class S>
+PackedLinears<S> pack_linears(const TransformerConfig& cfg, const S* params);
+
+//! miso/nn/model.hpp's PackedModel: each member's packed Linears.
+struct PackedModel {
+  std::vector<PackedLinears<float>> members;
+};
+
 //! out (B, T, K, out_dim) for src (B, T, src_dim), T = cfg.src_len. dropout == nullptr (or
-//! cfg.dropout == 0): eval mode. ctx receives the activations.
+//! cfg.dropout == 0): eval mode. ctx receives the activations. packed: params' Linear weights packed
+//! by pack_linears (the same outputs, bit for bit, without repacking them); nullptr: packed per call.
 template <class S>
 void transformer_forward(const TransformerConfig& cfg, const S* params, const S* src, int B, S* out, TransformerContext<S>& ctx,
-                         const DropoutRng* dropout = nullptr);
+                         const DropoutRng* dropout = nullptr, const PackedLinears<S>* packed = nullptr);
 //! Gradients of sum(dout * out) for the last forward in ctx: grads (param_count) per mode (ln_f's
 //! gradient is zero); dsrc (B, T, src_dim) += input gradient unless nullptr.
 template <class S>

@@ -17,6 +17,7 @@
 
 #include "host/nn/cpu_kernels.hpp"
 #include "host/nn/transformer.hpp"
+#include "miso/error.hpp"
 #include "miso/nn/model.hpp"
 
 namespace miso::nn {
@@ -84,6 +85,8 @@ void check_invariance(const Case& cs, uint64_t seed, int* mismatches, double* wo
   TransformerContext<S> ctx;
   for (int i = 0; i < P; ++i)
     transformer_forward(c, params.data(), pool.data() + static_cast<size_t>(i) * in_row, 1, alone.data() + static_cast<size_t>(i) * row, ctx);
+  // The second rotation runs on weights packed once (pack_linears): they must give the same bits.
+  const PackedLinears<S> packed = pack_linears(c, params.data());
   for (int B : batch_sizes()) {
     // Rotations: with 2 shifts per size every position sees different problems.
     for (int shift : {0, 37}) {
@@ -92,7 +95,7 @@ void check_invariance(const Case& cs, uint64_t seed, int* mismatches, double* wo
         const int i = (b + shift) % P;
         std::memcpy(src.data() + static_cast<size_t>(b) * in_row, pool.data() + static_cast<size_t>(i) * in_row, sizeof(S) * in_row);
       }
-      transformer_forward(c, params.data(), src.data(), B, out.data(), ctx);
+      transformer_forward(c, params.data(), src.data(), B, out.data(), ctx, nullptr, shift ? &packed : nullptr);
       for (int b = 0; b < B; ++b) {
         const int i = (b + shift) % P;
         const S* got = out.data() + static_cast<size_t>(b) * row;
@@ -104,7 +107,7 @@ void check_invariance(const Case& cs, uint64_t seed, int* mismatches, double* wo
             *worst_rel = std::max(*worst_rel, std::abs(double(got[k]) - double(want[k])) / std::max(1e-30, std::abs(double(want[k]))));
         if (*mismatches <= 5)
           ADD_FAILURE() << cs.name << " (seed " << seed << "): problem " << i << " at position " << b << " of a batch of " << B
-                        << " differs from its B = 1 output";
+                        << " differs from its B = 1 output" << (shift ? " (packed weights)" : "");
       }
     }
   }
@@ -135,7 +138,8 @@ TEST_P(BatchInvariance, EveryPositionOfEveryBatchSizeGivesTheBatchOfOnesBits) {
 INSTANTIATE_TEST_SUITE_P(Models, BatchInvariance, ::testing::Range(0, static_cast<int>(cases().size())),
                          [](const ::testing::TestParamInfo<int>& i) { return cases()[static_cast<size_t>(i.param)].name; });
 
-// The same through model_forward, where ensembles run one member per thread, and with 1 thread.
+// The same through model_forward, where ensembles run one member per thread, and with 1 thread;
+// the batches on weights packed once (pack_model), the B = 1 rows without.
 TEST(BatchInvariance, ModelForwardOfAnEnsembleAndOneThread) {
   const Model m = make_model("cartpole", default_config("cartpole", 1), ModelKind::Ensemble, 4, 9);
   const TransformerConfig& c = m.config;
@@ -143,18 +147,33 @@ TEST(BatchInvariance, ModelForwardOfAnEnsembleAndOneThread) {
   const auto pool = random_inputs<float>(c, P, 77);
   std::vector<float> alone(static_cast<size_t>(P) * row);
   for (int i = 0; i < P; ++i) model_forward(m, pool.data() + static_cast<size_t>(i) * in_row, 1, alone.data() + static_cast<size_t>(i) * row);
+  const auto packed = pack_model(m);
   const int threads = omp_get_max_threads();
   for (int nt : {1, threads}) {
     omp_set_num_threads(nt);
     for (int B : {3, 13, 40}) {
       std::vector<float> out(static_cast<size_t>(B) * row);
-      model_forward(m, pool.data() + static_cast<size_t>(P - B) * in_row, B, out.data());
+      model_forward(m, pool.data() + static_cast<size_t>(P - B) * in_row, B, out.data(), packed.get());
       for (int b = 0; b < B; ++b)
         EXPECT_TRUE(std::memcmp(out.data() + static_cast<size_t>(b) * row, alone.data() + static_cast<size_t>(P - B + b) * row, sizeof(float) * row) == 0)
             << "problem " << P - B + b << " at position " << b << " of " << B << " with " << nt << " threads";
     }
   }
   omp_set_num_threads(threads);
+}
+
+// Packed weights belong to the model they were packed from: another model's, or another member
+// count, is refused rather than silently used.
+TEST(BatchInvariance, PackedWeightsOfAnotherModelAreRefused) {
+  const Model a = make_model("cartpole", default_config("cartpole", 4), ModelKind::Transformer, 1, 1);
+  const Model b = make_model("cartpole", default_config("cartpole", 4), ModelKind::Transformer, 1, 2);
+  const Model e = make_model("cartpole", default_config("cartpole", 1), ModelKind::Ensemble, 3, 3);
+  const auto pa = pack_model(a);
+  std::vector<float> src(static_cast<size_t>(a.config.src_len) * a.config.src_dim, 0.5f);
+  std::vector<float> out(static_cast<size_t>(a.config.src_len) * e.candidates() * a.config.out_dim * 4);
+  EXPECT_NO_THROW(model_forward(a, src.data(), 1, out.data(), pa.get()));
+  EXPECT_THROW(model_forward(b, src.data(), 1, out.data(), pa.get()), miso::Error);
+  EXPECT_THROW(model_forward(e, src.data(), 1, out.data(), pa.get()), miso::Error);
 }
 
 }  // namespace

@@ -3,6 +3,10 @@
 
 #include <gtest/gtest.h>
 
+#include <cstring>
+
+#include "miso/error.hpp"
+
 #include "host/nn/gradcheck.hpp"
 
 namespace miso::nn {
@@ -92,6 +96,33 @@ TEST_P(AttentionGrad, BackwardMatchesCentralDifferences) {
   }
 }
 INSTANTIATE_TEST_SUITE_P(Mask, AttentionGrad, ::testing::Values(false, true));
+
+// The forward's row bands (transformer.cpp) run attention on a range of query rows at a time: any
+// split of the B*T rows, crossing batch items or not, gives the whole call's bits in out and att.
+template <class S>
+void check_attention_rows(uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  const int B = 3, T = 11, C = 12, NH = 3;
+  const auto qd = random_vec(B * T * 3 * C, rng, -2, 2);
+  const std::vector<S> qkv(qd.begin(), qd.end());
+  std::vector<S> y(B * T * C), att(B * NH * T * T);
+  attention_forward(y.data(), att.data(), qkv.data(), static_cast<const S*>(nullptr), B, T, C, NH);
+  for (const std::vector<int64_t>& cuts : {std::vector<int64_t>{0, 33}, {0, 5, 33}, {0, 11, 22, 33}, {0, 4, 8, 12, 16, 20, 24, 28, 32, 33},
+                                          {0, 1, 20, 21, 33}}) {
+    std::vector<S> yb(y.size(), S(-7)), attb(att.size(), S(-7));
+    for (size_t i = 0; i + 1 < cuts.size(); ++i)
+      attention_forward_rows(yb.data(), attb.data(), qkv.data(), B, T, C, NH, cuts[i], cuts[i + 1]);
+    EXPECT_TRUE(std::memcmp(yb.data(), y.data(), sizeof(S) * y.size()) == 0) << "out, " << cuts.size() - 1 << " ranges";
+    EXPECT_TRUE(std::memcmp(attb.data(), att.data(), sizeof(S) * att.size()) == 0) << "att, " << cuts.size() - 1 << " ranges";
+  }
+  std::vector<S> yb(y.size()), attb(att.size());
+  EXPECT_THROW(attention_forward_rows(yb.data(), attb.data(), qkv.data(), B, T, C, NH, 5, 34), miso::Error);
+  EXPECT_THROW(attention_forward_rows(yb.data(), attb.data(), qkv.data(), B, T, C, NH, 6, 5), miso::Error);
+}
+TEST(Layers, AttentionOnRangesOfQueryRowsGivesTheWholeCallsBits) {
+  check_attention_rows<float>(21);
+  check_attention_rows<double>(22);
+}
 
 TEST(Layers, DropoutMaskIsDeterministicAndHasTheRightRate) {
   const int64_t n = 100000;

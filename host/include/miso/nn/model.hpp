@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -72,5 +73,14 @@ void save_model(const std::string& path, const Model& model);
 //! Raw network evaluation, eval mode: src (B, src_len, src_dim) standardized features ->
 //! out (B, src_len, candidates(), out_dim) standardized outputs (ensembles concatenated along K).
 void model_forward(const Model& model, const float* src, int B, float* out);
+
+//! A model's Linear weights laid out once as the CPU forward's products read them (model_forward above
+//! repacks every one on every call: about a tenth of a batch-1 forward). For a model evaluated many
+//! times, as an initializer or a planner does. It refers to the model's weights by address, so it
+//! holds while they stay where they are and unchanged; a forward given it with another model refuses.
+struct PackedModel;
+std::shared_ptr<const PackedModel> pack_model(const Model& model);
+//! model_forward with the weights packed by pack_model(model): the same outputs, bit for bit.
+void model_forward(const Model& model, const float* src, int B, float* out, const PackedModel* packed);
 
 }  // namespace miso::nn

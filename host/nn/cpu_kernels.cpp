@@ -115,14 +115,12 @@ MISO_AVX2 inline __m256 exp_ps(__m256 x) {
   const __m256 n = _mm256_round_ps(_mm256_mul_ps(x, _mm256_set1_ps(1.44269504088896341f)), _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
   __m256 r = _mm256_fnmadd_ps(n, _mm256_set1_ps(0.693359375f), x);  // ln 2 in two parts (Cody and Waite)
   r = _mm256_fnmadd_ps(n, _mm256_set1_ps(-2.12194440e-4f), r);
-  __m256 p = _mm256_set1_ps(1.f / 5040);
-  p = poly(p, r, _mm256_set1_ps(1.f / 720));
-  p = poly(p, r, _mm256_set1_ps(1.f / 120));
-  p = poly(p, r, _mm256_set1_ps(1.f / 24));
-  p = poly(p, r, _mm256_set1_ps(1.f / 6));
-  p = poly(p, r, _mm256_set1_ps(0.5f));
-  p = poly(p, r, _mm256_set1_ps(1.f));
-  p = poly(p, r, _mm256_set1_ps(1.f));
+  // Estrin's scheme: 4 dependent operations instead of Horner's 8 (GELU and softmax are chains of these).
+  const __m256 r2 = _mm256_mul_ps(r, r), r4 = _mm256_mul_ps(r2, r2);
+  const __m256 a0 = poly(r, _mm256_set1_ps(1.f), _mm256_set1_ps(1.f)), a1 = poly(r, _mm256_set1_ps(1.f / 6), _mm256_set1_ps(0.5f));
+  const __m256 a2 = poly(r, _mm256_set1_ps(1.f / 120), _mm256_set1_ps(1.f / 24));
+  const __m256 a3 = poly(r, _mm256_set1_ps(1.f / 5040), _mm256_set1_ps(1.f / 720));
+  const __m256 p = poly(r4, poly(r2, a3, a2), poly(r2, a1, a0));
   const __m256i e = _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
   return _mm256_mul_ps(p, _mm256_castsi256_ps(e));
 }
@@ -134,16 +132,14 @@ MISO_AVX2 inline __m256 gelu_ps(__m256 x) {
   const __m256 z = _mm256_mul_ps(x, _mm256_set1_ps(0.70710678118654752f));
   const __m256 a = _mm256_andnot_ps(_mm256_set1_ps(-0.f), z);
   const __m256 t = _mm256_div_ps(_mm256_set1_ps(1.f), _mm256_fmadd_ps(a, _mm256_set1_ps(0.5f), _mm256_set1_ps(1.f)));
-  __m256 p = _mm256_set1_ps(0.17087277f);
-  p = poly(p, t, _mm256_set1_ps(-0.82215223f));
-  p = poly(p, t, _mm256_set1_ps(1.48851587f));
-  p = poly(p, t, _mm256_set1_ps(-1.13520398f));
-  p = poly(p, t, _mm256_set1_ps(0.27886807f));
-  p = poly(p, t, _mm256_set1_ps(-0.18628806f));
-  p = poly(p, t, _mm256_set1_ps(0.09678418f));
-  p = poly(p, t, _mm256_set1_ps(0.37409196f));
-  p = poly(p, t, _mm256_set1_ps(1.00002368f));
-  p = poly(p, t, _mm256_set1_ps(-1.26551223f));
+  // P(t) = sum c_i t^i, i = 0..9, by Estrin's scheme (5 dependent operations instead of 9).
+  const __m256 t2 = _mm256_mul_ps(t, t), t4 = _mm256_mul_ps(t2, t2), t8 = _mm256_mul_ps(t4, t4);
+  const __m256 c01 = poly(t, _mm256_set1_ps(1.00002368f), _mm256_set1_ps(-1.26551223f));
+  const __m256 c23 = poly(t, _mm256_set1_ps(0.09678418f), _mm256_set1_ps(0.37409196f));
+  const __m256 c45 = poly(t, _mm256_set1_ps(0.27886807f), _mm256_set1_ps(-0.18628806f));
+  const __m256 c67 = poly(t, _mm256_set1_ps(1.48851587f), _mm256_set1_ps(-1.13520398f));
+  const __m256 c89 = poly(t, _mm256_set1_ps(0.17087277f), _mm256_set1_ps(-0.82215223f));
+  const __m256 p = poly(t8, c89, poly(t4, poly(t2, c67, c45), poly(t2, c23, c01)));
   const __m256 erfc = _mm256_mul_ps(t, exp_ps(_mm256_fnmadd_ps(a, a, p)));
   const __m256 nonneg = _mm256_cmp_ps(z, _mm256_setzero_ps(), _CMP_GE_OQ);
   const __m256 one_plus_erf = _mm256_blendv_ps(erfc, _mm256_sub_ps(_mm256_set1_ps(2.f), erfc), nonneg);

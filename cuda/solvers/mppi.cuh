@@ -1,5 +1,6 @@
 // MPPI for one candidate on the device: a port of miso/solvers/mppi.hpp (the reference; the math
-// and the noise mapping are documented there). The noise comes from the same Philox mapping and
+// and the noise mapping are documented there). A sample's score S_k is the CPU's own function
+// (kernels/solvers/mppi_score.hpp), and the noise of the weighted sum the same Philox mapping and
 // clamp (kernels/solvers/noise.hpp), so CPU and GPU draw the same ε for the same seed. Nothing of size
 // samples x H x NU is stored: ε̃ is recomputed from the counter when the weighted sum is formed;
 // the sample scores S_k live in `total` (samples doubles per candidate, global memory).
@@ -9,6 +10,7 @@
 
 #include "cuda/solvers/device_common.cuh"
 #include "cuda/solvers/device_options.h"
+#include "kernels/solvers/mppi_score.hpp"
 #include "kernels/solvers/noise.hpp"
 
 namespace miso::cuda::dev {
@@ -25,38 +27,6 @@ MISO_DEV S mppi_noise(const MppiOpt& opt, uint32_t problem_id, uint32_t candidat
   return v - ui;
 }
 
-//! S_k = R(v_k) + λ Σ U ε̃ / σ² for sample k (the reference's `total[k]`).
-template <class Task, class S>
-MISO_DEV double mppi_sample_score(const typename Task::Params& p, const MppiOpt& opt, uint32_t problem_id,
-                                  uint32_t candidate, uint32_t update, int k, const S* x0, const S* ref, const S* u,
-                                  const S* lb, const S* ub, double stage0_zero) {
-  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
-  S v[H * NU], e[H * NU];
-  for (int i = 0; i < H * NU; ++i) e[i] = mppi_noise<Task, S>(opt, problem_id, candidate, update, k, i, u[i], lb, ub, &v[i]);
-  S xs[NX], xn[NX];
-  for (int i = 0; i < NX; ++i) xs[i] = x0[i];
-  double roll = 0;
-  for (int t = 0; t < H; ++t) {
-    S ua[NU];
-    Task::template step<S>(p, xs, v + t * NU, xn, ua);
-    const double c = static_cast<double>(Task::template stage_cost<S>(p, t, xs, ua, ref + t * NX));
-    roll += t == 0 ? c - stage0_zero : c;
-    for (int i = 0; i < NX; ++i) xs[i] = xn[i];
-  }
-  roll += static_cast<double>(Task::template terminal_cost<S>(p, xs, ref + H * NX));
-  double action = 0;
-  for (int i = 0; i < H * NU; ++i)
-    action += static_cast<double>(u[i]) * (opt.lambda * static_cast<double>(e[i]) * opt.inv_var[i % NU]);
-  return roll + action;
-}
-
-template <class Task, class S>
-MISO_DEV double mppi_stage0_zero(const typename Task::Params& p, const S* x0, const S* ref) {
-  S zero_u[Task::NU];
-  for (int j = 0; j < Task::NU; ++j) zero_u[j] = S(0);
-  return static_cast<double>(Task::template stage_cost<S>(p, 0, x0, zero_u, ref));
-}
-
 //! One thread: mppi_solve. total: (samples) scratch.
 template <class Task, class S>
 MISO_DEV int mppi_solve(const typename Task::Params& p, const MppiOpt& opt, const Deadline& deadline, uint32_t problem_id,
@@ -65,12 +35,13 @@ MISO_DEV int mppi_solve(const typename Task::Params& p, const MppiOpt& opt, cons
   const int K = opt.samples;
   S lb[NU], ub[NU];
   Task::template control_bounds<S>(p, lb, ub);
-  const double stage0_zero = mppi_stage0_zero<Task, S>(p, x0, ref);
+  const double stage0_zero = contract::mppi_stage0_zero<Task, S>(p, x0, ref);
   int done = 0;
   for (int it = 0; it < opt.updates; ++it) {
     const uint32_t up = static_cast<uint32_t>(it);
     for (int k = 0; k < K; ++k)
-      total[k] = mppi_sample_score<Task, S>(p, opt, problem_id, candidate, up, k, x0, ref, u, lb, ub, stage0_zero);
+      total[k] = contract::mppi_sample_score<Task, S>(p, opt.seed, opt.lambda, opt.sigma, opt.inv_var, problem_id, candidate, up, k,
+                                                      x0, ref, u, lb, ub, stage0_zero, static_cast<S*>(nullptr));
     bool any_finite = false;
     double beta = 0;
     for (int k = 0; k < K; ++k)
@@ -120,13 +91,14 @@ MISO_DEV int mppi_solve_warp(const typename Task::Params& p, const MppiOpt& opt,
   const double inf = __longlong_as_double(0x7ff0000000000000LL);
   S lb[NU], ub[NU];
   Task::template control_bounds<S>(p, lb, ub);
-  const double stage0_zero = mppi_stage0_zero<Task, S>(p, x0, ref);
+  const double stage0_zero = contract::mppi_stage0_zero<Task, S>(p, x0, ref);
   int done = 0;
   for (int it = 0; it < opt.updates; ++it) {
     const uint32_t up = static_cast<uint32_t>(it);
     double my_min = inf;
     for (int k = lane; k < K; k += 32) {
-      total[k] = mppi_sample_score<Task, S>(p, opt, problem_id, candidate, up, k, x0, ref, u, lb, ub, stage0_zero);
+      total[k] = contract::mppi_sample_score<Task, S>(p, opt.seed, opt.lambda, opt.sigma, opt.inv_var, problem_id, candidate, up, k,
+                                                      x0, ref, u, lb, ub, stage0_zero, static_cast<S*>(nullptr));
       if (km::isfinite(total[k])) my_min = fmin(my_min, total[k]);
     }
     const double beta = warp_min(my_min);

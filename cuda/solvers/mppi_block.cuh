@@ -3,7 +3,7 @@
 // horizons of 100 and more), where a warp per candidate (cuda/solvers/mppi.cuh) leaves the GPU idle
 // at small B x K. The algorithm is the CPU reference's (miso/solvers/mppi.hpp, documented there):
 // the same Philox draws (kernels/solvers/noise.hpp, drawn in runs by kernels/solvers/noise_run.hpp),
-// S_k summed in double in the CPU's order, the same β, η, weights and update. What differs is only
+// S_k by the CPU's own function (kernels/solvers/mppi_score.hpp), the same β, η, weights and update. What differs is only
 // the order of the block-wide sums (η and Σ_k w_k ε̃_k: per thread, then a warp butterfly, then the
 // warps in order), so results equal the CPU's to rounding, and are the same from run to run.
 //
@@ -16,40 +16,13 @@
 
 #include "cuda/solvers/device_common.cuh"
 #include "cuda/solvers/device_options.h"
-#include "cuda/solvers/mppi.cuh"  // mppi_stage0_zero, warp_min, warp_sum
+#include "cuda/solvers/mppi.cuh"  // warp_min, warp_sum
 #include "cuda/solvers/mppi_block.h"
 #include "kernels/solvers/noise.hpp"
+#include "kernels/solvers/mppi_score.hpp"
 #include "kernels/solvers/noise_run.hpp"
 
 namespace miso::cuda::dev {
-
-//! S_k of sample k (mppi_sample_score's value, the CPU's total[k]): the noise drawn as one run
-//! (one Philox call per pair of draws), the rollout stepped as each control step's draws arrive.
-template <class Task, class S>
-MISO_DEV double mppi_sample_score_run(const typename Task::Params& p, const MppiOpt& opt, uint32_t problem_id,
-                                      uint32_t candidate, uint32_t update, int k, const S* x0, const S* ref,
-                                      const S* u, const S* lb, const S* ub, double stage0_zero) {
-  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
-  S xs[NX], xn[NX], vt[NU];
-  for (int m = 0; m < NX; ++m) xs[m] = x0[m];
-  double roll = 0, action = 0;  // summed in the CPU's order: roll over t (then φ), action over i
-  contract::philox_normal_run(
-      opt.seed, problem_id, candidate, update, contract::sample_noise_index<Task>(k, 0, 0), H * NU, [&](int i, double z) {
-        const int t = i / NU, j = i - t * NU;
-        vt[j] = contract::mppi_perturbed<S>(u[i], opt.sigma[j], z, lb[j], ub[j]);
-        const S e = vt[j] - u[i];
-        action += static_cast<double>(u[i]) * (opt.lambda * static_cast<double>(e) * opt.inv_var[j]);
-        if (j == NU - 1) {  // control step t complete
-          S ua[NU];
-          Task::template step<S>(p, xs, vt, xn, ua);
-          const double c = static_cast<double>(Task::template stage_cost<S>(p, t, xs, ua, ref + t * NX));
-          roll += t == 0 ? c - stage0_zero : c;
-          for (int m = 0; m < NX; ++m) xs[m] = xn[m];
-        }
-      });
-  roll += static_cast<double>(Task::template terminal_cost<S>(p, xs, ref + H * NX));
-  return roll + action;
-}
 
 //! ε̃ of sample k at entries i0 and i0 + 1 of U (e1 = 0 past the end), as doubles: one Philox call
 //! where the two draws share a counter, two where they straddle one.
@@ -112,13 +85,14 @@ MISO_DEV int mppi_solve_block(const typename Task::Params& p, const MppiOpt& opt
   const double inf = __longlong_as_double(0x7ff0000000000000LL);
   S lb[NU], ub[NU];
   Task::template control_bounds<S>(p, lb, ub);
-  const double stage0_zero = mppi_stage0_zero<Task, S>(p, x0, ref);
+  const double stage0_zero = contract::mppi_stage0_zero<Task, S>(p, x0, ref);
   int done = 0;
   for (int it = 0; it < opt.updates; ++it) {
     const uint32_t up = static_cast<uint32_t>(it);
     double my_min = inf;
     for (int k = tid; k < K; k += kMppiBlockThreads) {
-      total[k] = mppi_sample_score_run<Task, S>(p, opt, problem_id, candidate, up, k, x0, ref, u, lb, ub, stage0_zero);
+      total[k] = contract::mppi_sample_score<Task, S>(p, opt.seed, opt.lambda, opt.sigma, opt.inv_var, problem_id, candidate, up, k,
+                                                      x0, ref, u, lb, ub, stage0_zero, static_cast<S*>(nullptr));
       if (km::isfinite(total[k])) my_min = fmin(my_min, total[k]);
     }
     // total[k] is written and read back by the same thread only: no barrier is needed for it.

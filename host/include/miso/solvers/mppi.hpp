@@ -1,7 +1,7 @@
 // MPPI for one candidate on the CPU: pytorch_mppi's update as the paper vendors it (spec/reference.md
 // §7.2), header-only over the task concept (kernels/tasks/task_concept.hpp). This is the reference
-// the CUDA MPPI is tested against: both draw the noise with kernels/solvers/noise.hpp (the same
-// Philox index mapping and clamp) and sum the sample costs and weights in double.
+// the CUDA MPPI is tested against: both score a sample with kernels/solvers/mppi_score.hpp (the same
+// function: Philox noise, clamp, rollout) and sum the sample costs and weights in double.
 //
 // Threads: the samples of one update are independent, so a large update (samples x H at least
 // kMppiParallelMinSampleSteps) shares its sample loop, in chunks of samples, with miso::parallel_chunks
@@ -20,7 +20,7 @@
 #include "kernels/common/math.hpp"
 #include "kernels/common/philox.hpp"
 #include "kernels/solvers/noise.hpp"
-#include "kernels/solvers/noise_run.hpp"
+#include "kernels/solvers/mppi_score.hpp"
 #include "miso/error.hpp"
 #include "miso/options.hpp"
 #include "miso/parallel.hpp"
@@ -60,38 +60,6 @@ inline bool mppi_shares_samples(int samples, int horizon) {
   return static_cast<long long>(samples) * horizon >= kMppiParallelMinSampleSteps;
 }
 
-//! S_k of sample k at update `update` (see mppi_solve), and its post-clamp noise ε̃_k into e (H,NU).
-//! Reads only its arguments and writes only e: the body of the sample loop on every thread.
-template <class Task, class S>
-double mppi_sample_score(const typename Task::Params& p, const miso::MppiOptions& opt, const CandidateContext& ctx,
-                         std::uint32_t update, int k, const double* sigma, const double* inv_var, const S* lb,
-                         const S* ub, double stage0_zero, const S* x0, const S* ref, const S* u, S* e /*(H,NU)*/) {
-  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H;
-  S v[H * NU];
-  // z of (k, t, j) is mppi_standard_normal(..., k, t, j): the run covers n = (k·H + t)·NU + j in order.
-  ::miso::contract::philox_normal_run(
-      opt.seed, ctx.problem_id, ctx.candidate, update, ::miso::contract::sample_noise_index<Task>(k, 0, 0), H * NU,
-      [&](int i, double z) {
-        const int j = i % NU;
-        v[i] = ::miso::contract::mppi_perturbed<S>(u[i], sigma[j], z, lb[j], ub[j]);  // torch order: max(min(U + ε, u_max), u_min)
-        e[i] = v[i] - u[i];
-      });
-  S xs[(H + 1) * NX];
-  for (int i = 0; i < NX; ++i) xs[i] = x0[i];
-  double roll = 0;
-  for (int t = 0; t < H; ++t) {
-    S ua[NU];
-    Task::template step<S>(p, xs + t * NX, v + t * NU, xs + (t + 1) * NX, ua);
-    const double c = static_cast<double>(Task::template stage_cost<S>(p, t, xs + t * NX, ua, ref + t * NX));
-    roll += t == 0 ? c - stage0_zero : c;
-  }
-  roll += static_cast<double>(Task::template terminal_cost<S>(p, xs + H * NX, ref + H * NX));
-  double action = 0;  // Σ_t U_tᵀ (λ Σ⁻¹ ε̃_t), the reference's U * (λ noise @ Σ⁻¹) summed
-  for (int i = 0; i < H * NU; ++i)
-    action += static_cast<double>(u[i]) * (opt.lambda * static_cast<double>(e[i]) * inv_var[i % NU]);
-  return roll + action;
-}
-
 //! One candidate. u: (H,NU) nominal sequence in, updated sequence out; x: ((H+1),NX) out = the
 //! rollout of the returned u from x0; *cost: its J (Σ stage + terminal, as host::rollout). Returns
 //! the number of updates run (opt.updates, or fewer when ctx.deadline passes; always >= 1).
@@ -127,9 +95,7 @@ int mppi_solve(const typename Task::Params& p, const miso::MppiOptions& opt, con
   Task::template control_bounds<S>(p, lb, ub);
 
   // ℓ_0(x_0, 0): the constant removed from every sample's J (see above).
-  S zero_u[NU];
-  for (int j = 0; j < NU; ++j) zero_u[j] = S(0);
-  const double stage0_zero = static_cast<double>(Task::template stage_cost<S>(p, 0, x0, zero_u, ref));
+  const double stage0_zero = ::miso::contract::mppi_stage0_zero<Task, S>(p, x0, ref);
 
   std::vector<S> noise(static_cast<size_t>(K) * H * NU);  // ε̃ (K,H,NU), post-clamp
   std::vector<double> total(K), weight(K);                 // S_k and w_k
@@ -146,8 +112,9 @@ int mppi_solve(const typename Task::Params& p, const miso::MppiOptions& opt, con
     auto samples = [&](int64_t c) {  // chunk c: samples [c·chunk, min(K, (c+1)·chunk))
       const int k1 = static_cast<int>(std::min<int64_t>(K, (c + 1) * chunk));
       for (int k = static_cast<int>(c * chunk); k < k1; ++k)
-        total[k] = mppi_sample_score<Task, S>(p, opt, ctx, update, k, sigma, inv_var, lb, ub, stage0_zero, x0, ref, u,
-                                              noise.data() + static_cast<size_t>(k) * H * NU);
+        total[k] = ::miso::contract::mppi_sample_score<Task, S>(p, opt.seed, opt.lambda, sigma, inv_var, ctx.problem_id,
+                                                                ctx.candidate, update, k, x0, ref, u, lb, ub, stage0_zero,
+                                                                noise.data() + static_cast<size_t>(k) * H * NU);
     };
     if (share) {
       parallel_chunks(chunks, samples);

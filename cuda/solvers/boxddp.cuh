@@ -5,6 +5,7 @@
 
 #include "cuda/solvers/device_common.cuh"
 #include "cuda/solvers/device_options.h"
+#include "kernels/solvers/boxddp_step.hpp"
 
 namespace miso::cuda::dev {
 
@@ -187,30 +188,7 @@ MISO_DEV int boxddp_solve(const typename Task::Params& p, const BoxDdpOpt& opt, 
       for (int i = 0; i < NX; ++i) v[i] = ((qx[i] + Qxuk[i]) + Ktqu[i]) + KtQuuk[i];
     }
 
-    S alpha = S(1), Jn = S(0), full_du_norm = S(0);
-    for (int trial = 0; trial < opt.max_linesearch_iter;) {
-      Jn = forward(alpha);
-      if (trial == 0) {
-        S s2 = S(0);
-        for (int i = 0; i < H * NU; ++i) s2 += (us[i] - un[i]) * (us[i] - un[i]);
-        full_du_norm = km::sqrt(s2);
-      }
-      ++trial;
-      if (!(Jn > J)) break;
-      alpha *= S(opt.linesearch_decay);
-    }
-    for (int i = 0; i < (H + 1) * NX; ++i) xs[i] = xn[i];
-    for (int i = 0; i < H * NU; ++i) us[i] = un[i];
-    J = Jn;
-
-    ++n_not_improved;
-    if (Jn <= *cost + S(opt.best_cost_eps)) {
-      for (int i = 0; i < (H + 1) * NX; ++i) x[i] = xn[i];
-      for (int i = 0; i < H * NU; ++i) u[i] = un[i];
-      *cost = Jn;
-      n_not_improved = 0;
-    }
-    if (full_du_norm < S(opt.eps) || n_not_improved > opt.not_improved_lim) break;
+    if (contract::boxddp_line_search<NX, NU, H>(opt, forward, xs, us, xn, un, J, x, u, *cost, n_not_improved)) break;
     if (deadline.passed()) break;
   }
   return it;
@@ -404,29 +382,8 @@ MISO_DEV int boxddp_solve_warp(const typename Task::Params& p, const BoxDdpOpt& 
         }
         return Jn + Task::template terminal_cost<S>(p, xn + H * NX, ref + H * NX);
       };
-      S alpha = S(1), Jn = S(0), full_du_norm = S(0);
-      for (int trial = 0; trial < opt.max_linesearch_iter;) {
-        Jn = forward(alpha);
-        if (trial == 0) {
-          S s2 = S(0);
-          for (int i = 0; i < H * NU; ++i) s2 += (us[i] - un[i]) * (us[i] - un[i]);
-          full_du_norm = km::sqrt(s2);
-        }
-        ++trial;
-        if (!(Jn > J)) break;
-        alpha *= S(opt.linesearch_decay);
-      }
-      for (int i = 0; i < (H + 1) * NX; ++i) xs[i] = xn[i];
-      for (int i = 0; i < H * NU; ++i) us[i] = un[i];
-      J = Jn;
-      ++n_not_improved;
-      if (Jn <= best + S(opt.best_cost_eps)) {
-        for (int i = 0; i < (H + 1) * NX; ++i) x[i] = xn[i];
-        for (int i = 0; i < H * NU; ++i) u[i] = un[i];
-        best = Jn;
-        n_not_improved = 0;
-      }
-      stop = (full_du_norm < S(opt.eps) || n_not_improved > opt.not_improved_lim || deadline.passed()) ? 1 : 0;
+      const bool converged = contract::boxddp_line_search<NX, NU, H>(opt, forward, xs, us, xn, un, J, x, u, best, n_not_improved);
+      stop = (converged || deadline.passed()) ? 1 : 0;
     }
     __syncwarp();
     if (__shfl_sync(0xffffffffu, stop, 0)) break;

@@ -9,6 +9,7 @@
 
 #include "miso/solvers/common.hpp"
 #include "kernels/common/math.hpp"
+#include "kernels/solvers/boxddp_step.hpp"
 #include "miso/options.hpp"
 
 namespace miso::host {
@@ -179,30 +180,7 @@ int boxddp_solve(const typename Task::Params& p, const miso::BoxDdpOptions& opt,
     }
 
     // Line search: halve alpha while the cost went up; the last trial is the new iterate.
-    S alpha = S(1), Jn = S(0), full_du_norm = S(0);
-    for (int trial = 0; trial < opt.max_linesearch_iter; ) {
-      Jn = forward(alpha);
-      if (trial == 0) {
-        S s2 = S(0);
-        for (int i = 0; i < H * NU; ++i) s2 += (us[i] - un[i]) * (us[i] - un[i]);
-        full_du_norm = km::sqrt(s2);
-      }
-      ++trial;
-      if (!(Jn > J)) break;
-      alpha *= S(opt.linesearch_decay);
-    }
-    for (int i = 0; i < (H + 1) * NX; ++i) xs[i] = xn[i];
-    for (int i = 0; i < H * NU; ++i) us[i] = un[i];
-    J = Jn;
-
-    ++n_not_improved;
-    if (Jn <= *cost + S(opt.best_cost_eps)) {
-      for (int i = 0; i < (H + 1) * NX; ++i) x[i] = xn[i];
-      for (int i = 0; i < H * NU; ++i) u[i] = un[i];
-      *cost = Jn;
-      n_not_improved = 0;
-    }
-    if (full_du_norm < S(opt.eps) || n_not_improved > opt.not_improved_lim) break;
+    if (::miso::contract::boxddp_line_search<NX, NU, H>(opt, forward, xs, us, xn, un, J, x, u, *cost, n_not_improved)) break;
     if (ctx.deadline.passed()) break;
   }
   return it;

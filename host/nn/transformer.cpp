@@ -169,7 +169,7 @@ namespace {
 // bands meet only where attention reads every token's keys and values (once per layer). One pool
 // loop per layer instead of one per product; every row still gets the same operations, so the
 // outputs are those of one band. Small forwards gain the most: at B = 1 the products' own split lost
-// on 2 threads, the bands run 1.7x faster (bench/results/2026-12-18_cpu_forward_bands.md).
+// on 2 threads, the bands run 1.3-1.7x faster (bench/results/2026-12-18_cpu_forward_bands.md).
 // Only as many bands as the pool would run at once now: bands run one after the other cost more
 // than one band (a B = 1 driving forward in 2 bands on one thread: 378 vs 345 µs).
 int forward_bands(int64_t rows, double flops_per_layer) {

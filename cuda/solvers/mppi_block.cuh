@@ -20,7 +20,6 @@
 #include "cuda/solvers/mppi_block.h"
 #include "kernels/solvers/noise.hpp"
 #include "kernels/solvers/mppi_score.hpp"
-#include "kernels/solvers/noise_run.hpp"
 
 namespace miso::cuda::dev {
 

@@ -358,12 +358,25 @@ namespace {
 // padded to whole packets.
 template <class S>
 struct AttentionBuffers {
+  int T = -1, hd = -1;
   std::vector<S> kt, v, sc, pm, y;
-  AttentionBuffers(int T, int hd)
-      : kt(static_cast<size_t>(hd) * padded<S>(T), S(0)), v(static_cast<size_t>(T) * padded<S>(hd), S(0)),
-        sc(static_cast<size_t>(T) * padded<S>(T), S(0)), pm(static_cast<size_t>(T) * padded<S>(T), S(0)),
-        y(static_cast<size_t>(T) * padded<S>(hd)) {}
 };
+// This thread's buffers for (T, hd), kept from call to call (a banded forward calls attention once
+// per layer and band); zeroed when the shape changes, so the padding reads as before: zero.
+template <class S>
+AttentionBuffers<S>& attention_buffers(int T, int hd) {
+  thread_local AttentionBuffers<S> buf;
+  if (buf.T != T || buf.hd != hd) {
+    buf.T = T;
+    buf.hd = hd;
+    buf.kt.assign(static_cast<size_t>(hd) * padded<S>(T), S(0));
+    buf.v.assign(static_cast<size_t>(T) * padded<S>(hd), S(0));
+    buf.sc.assign(static_cast<size_t>(T) * padded<S>(T), S(0));
+    buf.pm.assign(static_cast<size_t>(T) * padded<S>(T), S(0));
+    buf.y.assign(static_cast<size_t>(T) * padded<S>(hd), S(0));
+  }
+  return buf;
+}
 template <class S>
 void attention_head(S* out, S* att, const S* qkv, const S* att_mask, int b, int h, int t0, int t1, int T, int C, int NH,
                     AttentionBuffers<S>& buf) {
@@ -418,7 +431,7 @@ void attention_head(S* out, S* att, const S* qkv, const S* att_mask, int b, int 
 template <class S>
 void attention_forward(S* out, S* att, const S* qkv, const S* att_mask, int B, int T, int C, int NH) {
   for_ranges(B * NH, parts_if(B * NH > 1 && double(B) * T * T * C > 1e6), [&](int64_t bh0, int64_t bh1) {
-    AttentionBuffers<S> buf(T, C / NH);
+    AttentionBuffers<S>& buf = attention_buffers<S>(T, C / NH);
     for (int bh = static_cast<int>(bh0); bh < bh1; ++bh) attention_head(out, att, qkv, att_mask, bh / NH, bh % NH, 0, T, T, C, NH, buf);
   });
 }
@@ -427,7 +440,7 @@ template <class S>
 void attention_forward_rows(S* out, S* att, const S* qkv, int B, int T, int C, int NH, int64_t r0, int64_t r1) {
   MISO_CHECK(0 <= r0 && r0 <= r1 && r1 <= static_cast<int64_t>(B) * T, "attention_forward_rows: rows [", r0, ", ", r1,
              ") outside the batch's ", static_cast<int64_t>(B) * T);
-  AttentionBuffers<S> buf(T, C / NH);
+  AttentionBuffers<S>& buf = attention_buffers<S>(T, C / NH);
   for (int64_t r = r0; r < r1;) {  // the rows of one batch item at a time
     const int b = static_cast<int>(r / T), t0 = static_cast<int>(r - static_cast<int64_t>(b) * T);
     const int t1 = static_cast<int>(std::min<int64_t>(T, r1 - static_cast<int64_t>(b) * T));

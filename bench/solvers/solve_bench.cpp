@@ -11,6 +11,9 @@
 #include "miso/sampling.hpp"
 #include "miso/solve.hpp"
 #include "miso/tasks.hpp"
+#include "kernels/tasks/driving.hpp"
+#include "miso/solvers/ilqr.hpp"
+#include "miso/solvers/ilqr_lanes.hpp"
 
 namespace {
 
@@ -73,6 +76,48 @@ void BM_cpu_mppi_samples_reacher(benchmark::State& st) {
 }
 BENCHMARK(BM_cpu_mppi_samples_reacher)->Arg(256)->Arg(2048)->Arg(16384)->ArgNames({"samples"})->UseRealTime()
     ->MinTime(0.1)->Unit(benchmark::kMillisecond);
+
+// iLQR's two CPU paths side by side on one thread: 32 driving candidates solved one at a time
+// (ilqr_solve, float) or eight at a time (ilqr_solve_lanes: baseline, or its AVX2 compilation), the
+// same bits either way. Args: path (0 one at a time, 1 lanes, 2 lanes AVX2), iterations.
+// items/s: candidate-iterations per second (1e6 / items/s = µs per candidate-iteration).
+void BM_cpu_ilqr_driving_lanes(benchmark::State& st) {
+  using Task = miso::DrivingTask;
+  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H, K = 32, W = miso::host::kIlqrLanes;
+  const int path = static_cast<int>(st.range(0)), iters = static_cast<int>(st.range(1));
+  if (path == 2 && miso::host::best_lane_kernels() != miso::host::LaneKernels::Avx2) {
+    st.SkipWithError("this CPU has no AVX2");
+    return;
+  }
+  SolveFixture f("driving", miso::Optimizer::Ilqr, 1, K, iters);
+  const Task::Params p{};
+  std::vector<float> u(f.candidates.size()), x(static_cast<size_t>(K) * (H + 1) * NX), cost(K);
+  for (auto _ : st) {
+    u = f.candidates;
+    if (path == 0) {
+      for (int k = 0; k < K; ++k)
+        miso::host::ilqr_solve<Task, float>(p, f.options.ilqr, {}, f.pb.x0.data(), f.pb.reference.data(),
+                                            u.data() + k * H * NU, x.data() + k * (H + 1) * NX, &cost[k]);
+    } else {
+      for (int g = 0; g < K; g += W) {
+        const float *x0s[W], *refs[W];
+        float *us[W], *xs[W];
+        for (int l = 0; l < W; ++l) {
+          x0s[l] = f.pb.x0.data();
+          refs[l] = f.pb.reference.data();
+          us[l] = u.data() + (g + l) * H * NU;
+          xs[l] = x.data() + (g + l) * (H + 1) * NX;
+        }
+        miso::host::ilqr_solve_lanes<Task>(p, f.options.ilqr, {}, W, x0s, refs, us, xs, cost.data() + g,
+                                           path == 2 ? miso::host::LaneKernels::Avx2 : miso::host::LaneKernels::Generic);
+      }
+    }
+    benchmark::DoNotOptimize(cost.data());
+  }
+  st.SetItemsProcessed(st.iterations() * int64_t(K) * iters);
+}
+BENCHMARK(BM_cpu_ilqr_driving_lanes)->ArgsProduct({{0, 1, 2}, {1, 10}})->ArgNames({"path", "iters"})->UseRealTime()
+    ->MinTime(0.2)->Unit(benchmark::kMicrosecond);
 
 // The full grid; the slowest point (driving, B=1024, K=128, iters=10) is about 10 s per call here,
 // so MinTime is short and such points run one iteration per repetition.

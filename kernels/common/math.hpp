@@ -62,4 +62,15 @@ MISO_HD S wrap_angle(S a) {
   return r;
 }
 
+//! |v| <= m -> (v >= 0 ? m : -m), else v: keeps a magnitude away from zero (in S, as written).
+template <class S>
+MISO_HD S floor_magnitude(S v, double m) {
+  if (km::abs(v) <= S(m)) v = v >= S(0) ? S(m) : S(-m);
+  return v;
+}
+
 }  // namespace miso::km
+
+// Lanes<W> (host): the overloads above for W candidates side by side, declared before any kernel
+// template that calls km:: so that those templates see them.
+#include "kernels/common/lanes.hpp"

@@ -14,6 +14,7 @@ namespace miso {
 struct DrivingTask {
   static constexpr int NX = 5, NU = 2, H = 40;  // 41 reference rows at 0.2 s
   static constexpr const char* kName = "driving";
+  static constexpr bool kRunsOnLanes = true;  // CPU iLQR eight candidates at once (miso/solvers/ilqr_lanes.hpp)
 
   struct Params {
     double dt = 0.2;
@@ -61,9 +62,7 @@ struct DrivingTask {
   //! min_velocity_linearization (keeps steering controllable at standstill).
   template <class S>
   MISO_HD static void linearize(const Params& p, const S* z, const S*, S* A, S* B) {
-    S v = z[3];
-    if (km::abs(v) <= S(p.min_velocity_linearization))
-      v = v >= S(0) ? S(p.min_velocity_linearization) : S(-p.min_velocity_linearization);
+    const S v = km::floor_magnitude(z[3], p.min_velocity_linearization);
     const S h = z[2], delta = z[4], dt = S(p.dt), L = S(p.wheelbase);
     for (int i = 0; i < NX * NX; ++i) A[i] = S(0);
     for (int i = 0; i < NX * NU; ++i) B[i] = S(0);

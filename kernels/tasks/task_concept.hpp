@@ -28,6 +28,10 @@
 //   template <class S> MISO_HD static void state_diff(const Params&, const S* a, const S* b, S* d);
 //       a - b with angular components wrapped into [-pi, pi).
 //   MISO_HD static bool is_angle(int i);   // which state components are angles
+//   static constexpr bool kRunsOnLanes = true;   // optional: the CPU runs iLQR on eight candidates at
+//       once (miso/solvers/ilqr_lanes.hpp) with S = km::Lanes<8> (kernels/common/lanes.hpp). Declare it
+//       only if the templated members compile for Lanes: no branch on a value (use km::clamp,
+//       km::floor_magnitude, ...), no double mixed into S arithmetic (write S(c)).
 //
 // A problem instance psi is (x0 (NX), ref ((H+1) x NX)): tasks with a fixed goal broadcast it to
 // every row, tracking tasks store the reference trajectory.

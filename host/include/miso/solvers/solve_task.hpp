@@ -8,12 +8,15 @@
 #include <algorithm>
 #include <cstring>
 #include <limits>
+#include <type_traits>
+#include <vector>
 
 #include "kernels/solvers/selection.hpp"
 #include "miso/solvers/boxddp.hpp"
 #include "miso/solvers/cem.hpp"
 #include "miso/solvers/common.hpp"
 #include "miso/solvers/ilqr.hpp"
+#include "miso/solvers/ilqr_lanes.hpp"
 #include "miso/solvers/mppi.hpp"
 #include "kernels/tasks/violation.hpp"
 #include "miso/error.hpp"
@@ -97,6 +100,18 @@ SolveResult<S> solve_task(const typename Task::Params& p, const ProblemBatch<S>&
     }
   });
 
+  auto ref_of = [&](int b) { return pb.reference.data() + static_cast<size_t>(b) * (H + 1) * NX; };
+  // A refined candidate replaces its initial rollout unless it diverged.
+  auto keep = [&](size_t i, const S* u, const S* x, S J, int iters) {
+    r.iterations[i] = iters;
+    if (std::isfinite(double(J)) && all_finite(u, H * NU) && all_finite(x, (H + 1) * NX)) {
+      std::memcpy(r.controls.data() + i * H * NU, u, sizeof(S) * H * NU);
+      std::memcpy(r.states.data() + i * (H + 1) * NX, x, sizeof(S) * (H + 1) * NX);
+      r.cost[i] = J;
+    } else {
+      r.diverged[i] = 1;  // keep the initial rollout already stored in r
+    }
+  };
   auto refine = [&](size_t i) {
     const int b = static_cast<int>(i / K), k = static_cast<int>(i % K);
     CandidateContext ctx;
@@ -106,27 +121,60 @@ SolveResult<S> solve_task(const typename Task::Params& p, const ProblemBatch<S>&
     S u[H * NU], x[(H + 1) * NX];
     std::memcpy(u, candidates + i * H * NU, sizeof(u));
     S J = S(0);
-    const int iters = run_optimizer<Task, S>(p, o, ctx, pb.x0.data() + b * NX,
-                                             pb.reference.data() + static_cast<size_t>(b) * (H + 1) * NX, u, x, &J);
-    r.iterations[i] = iters;
-    if (std::isfinite(double(J)) && all_finite(u, H * NU) && all_finite(x, (H + 1) * NX)) {
-      std::memcpy(r.controls.data() + i * H * NU, u, sizeof(u));
-      std::memcpy(r.states.data() + i * (H + 1) * NX, x, sizeof(x));
-      r.cost[i] = J;
-    } else {
-      r.diverged[i] = 1;  // keep the initial rollout already stored in r
+    const int iters = run_optimizer<Task, S>(p, o, ctx, pb.x0.data() + b * NX, ref_of(b), u, x, &J);
+    keep(i, u, x, J, iters);
+  };
+  // Refines the candidates at[0..m): one at a time, or, for iLQR on a task that runs on lanes,
+  // kIlqrLanes at a time (miso/solvers/ilqr_lanes.hpp: the same bits, several times faster).
+  auto refine_all = [&](const std::vector<size_t>& at) {
+    const int64_t m = static_cast<int64_t>(at.size());
+#if defined(MISO_HAS_LANES)
+    if constexpr (std::is_same_v<S, float> && runs_on_lanes<Task>::value) {
+      if (o.optimizer == Optimizer::Ilqr) {
+        // Full groups of kIlqrLanes; a remainder too small to pay for a group runs one at a time.
+        constexpr int W = kIlqrLanes;
+        const int64_t rest = m % W, groups = m / W + (rest >= min_lanes_per_group() ? 1 : 0);
+        const int64_t alone = m - std::min<int64_t>(m, groups * W);
+        parallel_for(groups + alone, [&](int64_t g) {
+          if (g >= groups) {
+            refine(at[groups * W + (g - groups)]);
+            return;
+          }
+          const int lanes = static_cast<int>(std::min<int64_t>(W, m - g * W));
+          float u[W][H * NU], x[W][(H + 1) * NX], J[W];
+          const float *x0s[W], *refs[W];
+          float *us[W], *xs[W];
+          for (int l = 0; l < lanes; ++l) {
+            const size_t i = at[g * W + l];
+            const int b = static_cast<int>(i / K);
+            std::memcpy(u[l], candidates + i * H * NU, sizeof(u[l]));
+            x0s[l] = pb.x0.data() + b * NX;
+            refs[l] = ref_of(b);
+            us[l] = u[l];
+            xs[l] = x[l];
+          }
+          const int iters = ilqr_solve_lanes<Task>(p, o.ilqr, Deadline::after_ms(o.wall_ms), lanes, x0s, refs, us, xs, J);
+          for (int l = 0; l < lanes; ++l) keep(at[g * W + l], u[l], x[l], J[l], iters);
+        });
+        return;
+      }
     }
+#endif
+    parallel_for(m, [&](int64_t j) { refine(at[j]); });
   };
 
-  auto ref_of = [&](int b) { return pb.reference.data() + static_cast<size_t>(b) * (H + 1) * NX; };
+  std::vector<size_t> at;
   if (mode == Mode::Multiple) {
-    parallel_for(static_cast<int64_t>(n), [&](int64_t i) { refine(static_cast<size_t>(i)); });
+    at.resize(n);
+    for (size_t i = 0; i < n; ++i) at[i] = i;
+    refine_all(at);
     for (int b = 0; b < B; ++b) r.selected[b] = select_candidate<Task, S>(p, sel, r, ref_of(b), b);
   } else {
-    for (int b = 0; b < B; ++b) r.selected[b] = select_candidate<Task, S>(p, sel, r, ref_of(b), b);
-    parallel_for(B, [&](int64_t b) {
-      if (r.selected[b] >= 0) refine(static_cast<size_t>(b) * K + r.selected[b]);
-    });
+    for (int b = 0; b < B; ++b) {
+      r.selected[b] = select_candidate<Task, S>(p, sel, r, ref_of(b), b);
+      if (r.selected[b] >= 0) at.push_back(static_cast<size_t>(b) * K + r.selected[b]);
+    }
+    refine_all(at);
   }
   for (int b = 0; b < B; ++b)
     MISO_CHECK(r.selected[b] >= 0, "problem ", b, ": no candidate has a finite cost (every rollout diverged)");

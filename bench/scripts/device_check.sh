@@ -4,7 +4,8 @@
 # racecheck on the kernels new since the last GPU run, and the batch-1 latency benchmarks. Run from
 # the repository root after `tar -xJf devpack.tar.xz` (python_free_tools/paper_scale/make_devpack.sh):
 #   tar -xJf devpack.tar.xz && bash bench/scripts/device_check.sh     # everything lands in $OUT
-# QUICK=1 (a lease of a few minutes): only the GPU tests never run on a GPU yet, 90 s each, and stop.
+# QUICK=1 (a lease of a few minutes): only the GPU tests never run on a GPU yet, 90 s each, and the driving
+# eval on both backends (60 s each), then stop.
 set -u
 export LD_LIBRARY_PATH=$PWD/devlibs:/usr/local/cuda/lib64:${LD_LIBRARY_PATH:-}
 OUT=${OUT:-/tmp/out}
@@ -13,15 +14,36 @@ mkdir -p "$OUT"
   echo "commit ${COMMIT:-unknown}"; } > "$OUT/card.txt"
 cat "$OUT/card.txt"
 
+# The 100-episode driving eval on both backends (issue #14's "done means"): the same methods, seeds and
+# bundled models; each run's wall time beside its table.
+eval_both_backends() {
+  local methods=warm-start,warm-start-perturb,regression,regression-perturb,multi-output,ensemble,miso-pd,miso-wta,miso-mix,miso-pd-star,miso-wta-star,miso-mix-star,oracle
+  local limit=${1:-150}
+  for setting in sequential one-off; do
+    for backend in cuda cpu; do
+      local tag="eval_driving_${setting}_${backend}" t0 t1 rc
+      t0=$(date +%s%3N)
+      timeout "$limit" devbin/miso eval --task driving --setting "$setting" --mode multiple --methods "$methods" \
+        --K 32 --episodes 100 --models python_free_tools/models --backend "$backend" --json "$OUT/$tag.json" \
+        > "$OUT/$tag.txt" 2> "$OUT/$tag.err"
+      rc=$?; t1=$(date +%s%3N)
+      echo "$tag rc=$rc wall_ms=$((t1 - t0))" | tee -a "$OUT/gpu_tests.txt"
+    done
+  done
+}
+
 # 1. The GPU tests (brief output; one rc line each).
-tests="cuda_mppi_block_test cuda_planner_test cuda_cem_test cuda_solvers_test cuda_fused_forward_test"  # never run on a GPU yet
-per_test=90
-[ -z "${QUICK:-}" ] && tests="$tests cuda_batch_ops_test cuda_loss_test cuda_train_layers_test cuda_train_test mppi_generic_cartpole_test" && per_test=240
-for t in $tests; do
-  [ -x "devbin/$t" ] || { echo "$t missing" >> "$OUT/gpu_tests.txt"; continue; }
-  timeout "$per_test" "devbin/$t" --gtest_brief=1 > "$OUT/$t.log" 2>&1
-  echo "$t rc=$?" | tee -a "$OUT/gpu_tests.txt"
-done
+run_tests() {
+  local per_test=$1; shift
+  for t in "$@"; do
+    [ -x "devbin/$t" ] || { echo "$t missing" >> "$OUT/gpu_tests.txt"; continue; }
+    timeout "$per_test" "devbin/$t" --gtest_brief=1 > "$OUT/$t.log" 2>&1
+    echo "$t rc=$?" | tee -a "$OUT/gpu_tests.txt"
+  done
+}
+run_tests 90 cuda_mppi_block_test cuda_planner_test cuda_cem_test cuda_solvers_test cuda_fused_forward_test  # never run on a GPU yet
+if [ -n "${QUICK:-}" ]; then eval_both_backends 60; else eval_both_backends 150; fi
+[ -z "${QUICK:-}" ] && run_tests 240 cuda_batch_ops_test cuda_loss_test cuda_train_layers_test cuda_train_test mppi_generic_cartpole_test
 if [ -n "${QUICK:-}" ]; then grep -h "FAILED\|suites ran\|SKIPPED" "$OUT"/*.log | head -n 40; ls -la "$OUT"; exit 0; fi
 
 # 2. compute-sanitizer on the new kernels (the MPPI block kernel, the planner's device step).

@@ -1,4 +1,4 @@
-// Tests of miso/solvers/ilqr_lanes.hpp and kernels/common/lanes.hpp: each lane of a group equals the
+// Tests of miso/solvers/ilqr_lanes.hpp, miso/solvers/lanes.hpp and kernels/common/lanes.hpp: each lane of a group equals the
 // float solve of its candidate alone, bit for bit, on sampled driving problems (both compilations:
 // baseline and AVX2 where the CPU has it), with partial groups, diverging lanes and a passed
 // deadline; km::'s functions on Lanes equal their float overloads on edge values; and miso::solve,
@@ -21,6 +21,7 @@
 #include "miso/solve.hpp"
 #include "miso/solvers/ilqr.hpp"
 #include "miso/solvers/ilqr_lanes.hpp"
+#include "miso/solvers/lanes.hpp"
 
 namespace miso {
 namespace {
@@ -235,6 +236,36 @@ TEST(IlqrLanes, BadArgumentsAreRefused) {
   EXPECT_THROW(host::ilqr_solve_lanes<DrivingTask>(p, opt, {}, 1, x0, ref, u, x, cost), Error);
   static_assert(host::runs_on_lanes<DrivingTask>::value, "driving declares kRunsOnLanes");
   static_assert(!host::runs_on_lanes<CartpoleTask>::value, "cart-pole branches on values: no lanes");
+}
+
+// The rollout on lanes (the batch driver's initial rollouts) against the float rollout, with
+// aliasing u and u_applied as the driver does not, and partial groups.
+TEST(RolloutLanes, EachLaneEqualsTheFloatRollout) {
+  const std::vector<Candidate> c = sample_candidates(8 * 20, 37);
+  const DrivingTask::Params p{};
+  for (host::LaneKernels k : kernels_here())
+    for (int n : {8, 5, 1})
+      for (size_t first = 0; first + n <= c.size(); first += n) {
+        std::vector<std::vector<float>> ua(n, std::vector<float>(H * NU)), x(n, std::vector<float>((H + 1) * NX));
+        const float *x0s[W], *refs[W], *us[W];
+        float *uas[W], *xs[W], J[W];
+        for (int l = 0; l < n; ++l) {
+          x0s[l] = c[first + l].x0.data();
+          refs[l] = c[first + l].ref.data();
+          us[l] = c[first + l].u.data();
+          uas[l] = ua[l].data();
+          xs[l] = x[l].data();
+        }
+        host::rollout_lanes<DrivingTask>(p, n, x0s, refs, us, uas, xs, J, k);
+        for (int l = 0; l < n; ++l) {
+          std::vector<float> eu(H * NU), ex((H + 1) * NX);
+          const float eJ = host::rollout<DrivingTask, float>(p, x0s[l], refs[l], us[l], eu.data(), ex.data());
+          ASSERT_TRUE(same(J[l], eJ)) << "candidate " << first + l;
+          for (int i = 0; i < H * NU; ++i) ASSERT_TRUE(same(ua[l][i], eu[i])) << "u[" << i << "]";
+          for (int i = 0; i < (H + 1) * NX; ++i) ASSERT_TRUE(same(x[l][i], ex[i])) << "x[" << i << "]";
+        }
+        if (first > 24) break;  // partial groups: a few suffice
+      }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -17,6 +17,7 @@
 #include "miso/solvers/common.hpp"
 #include "miso/solvers/ilqr.hpp"
 #include "miso/solvers/ilqr_lanes.hpp"
+#include "miso/solvers/lanes.hpp"
 #include "miso/solvers/mppi.hpp"
 #include "kernels/tasks/violation.hpp"
 #include "miso/error.hpp"
@@ -84,13 +85,10 @@ SolveResult<S> solve_task(const typename Task::Params& p, const ProblemBatch<S>&
   const S inf = std::numeric_limits<S>::infinity();
   if (!optimizer_info(o.optimizer).cpu) throw not_on_cpu(o.optimizer);
 
+  auto ref_of = [&](int b) { return pb.reference.data() + static_cast<size_t>(b) * (H + 1) * NX; };
   // Initial rollouts: the candidates' own cost J, which single mode selects on and the fallback uses.
-  parallel_for(static_cast<int64_t>(n), [&](int64_t i) {
-    const int b = static_cast<int>(i / K);
-    S* u = r.controls.data() + i * H * NU;
+  auto initial = [&](size_t i, S J) {
     S* x = r.states.data() + i * (H + 1) * NX;
-    const S J = rollout<Task, S>(p, pb.x0.data() + b * NX, pb.reference.data() + static_cast<size_t>(b) * (H + 1) * NX,
-                                 candidates + i * H * NU, u, x);
     const bool ok = std::isfinite(double(J)) && all_finite(x, (H + 1) * NX);
     r.initial_cost[i] = ok ? J : inf;
     r.cost[i] = r.initial_cost[i];
@@ -98,9 +96,41 @@ SolveResult<S> solve_task(const typename Task::Params& p, const ProblemBatch<S>&
       std::fill(x, x + (H + 1) * NX, S(0));
       r.diverged[i] = 1;
     }
-  });
+  };
+  auto roll_one = [&](size_t i) {
+    const int b = static_cast<int>(i / K);
+    initial(i, rollout<Task, S>(p, pb.x0.data() + b * NX, ref_of(b), candidates + i * H * NU,
+                                r.controls.data() + i * H * NU, r.states.data() + i * (H + 1) * NX));
+  };
+#if defined(MISO_HAS_LANES)
+  if constexpr (std::is_same_v<S, float> && runs_on_lanes<Task>::value) {
+    // Whole groups of kLanes on lanes (miso/solvers/lanes.hpp: the same bits), the rest one at a time.
+    const int64_t groups = static_cast<int64_t>(n / kLanes), rest = static_cast<int64_t>(n % kLanes);
+    parallel_for(groups + rest, [&](int64_t g) {
+      if (g >= groups) {
+        roll_one(static_cast<size_t>(groups * kLanes + (g - groups)));
+        return;
+      }
+      const float *x0s[kLanes], *refs[kLanes], *us[kLanes];
+      float *uas[kLanes], *xs[kLanes], J[kLanes];
+      for (int l = 0; l < kLanes; ++l) {
+        const size_t i = static_cast<size_t>(g * kLanes + l);
+        const int b = static_cast<int>(i / K);
+        x0s[l] = pb.x0.data() + b * NX;
+        refs[l] = ref_of(b);
+        us[l] = candidates + i * H * NU;
+        uas[l] = r.controls.data() + i * H * NU;
+        xs[l] = r.states.data() + i * (H + 1) * NX;
+      }
+      rollout_lanes<Task>(p, kLanes, x0s, refs, us, uas, xs, J);
+      for (int l = 0; l < kLanes; ++l) initial(static_cast<size_t>(g * kLanes + l), J[l]);
+    });
+  } else
+#endif
+  {
+    parallel_for(static_cast<int64_t>(n), [&](int64_t i) { roll_one(static_cast<size_t>(i)); });
+  }
 
-  auto ref_of = [&](int b) { return pb.reference.data() + static_cast<size_t>(b) * (H + 1) * NX; };
   // A refined candidate replaces its initial rollout unless it diverged.
   auto keep = [&](size_t i, const S* u, const S* x, S J, int iters) {
     r.iterations[i] = iters;

@@ -3,6 +3,7 @@
 
 #include <cuda_runtime_api.h>
 
+#include <cmath>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -51,6 +52,7 @@ class DeviceStep {
     const int B = pb.B, H = sh_.horizon, NX = sh_.nx, NU = sh_.nu;
     const size_t n = static_cast<size_t>(B) * kk_;
     const std::vector<float> src = nn::network_input(*setup_.model, pb.x0.data(), pb.reference.data(), ws_u, ws_x, B);
+    check_network_input(src, B);
     std::vector<std::uint32_t> ids = pb.ids;
     if (ids.empty())
       for (int b = 0; b < B; ++b) ids.push_back(static_cast<std::uint32_t>(b));
@@ -79,6 +81,15 @@ class DeviceStep {
   }
 
  private:
+  // The host path would meet a non-finite input as non-finite candidates, which miso::solve refuses; here
+  // the candidates never leave the device, so the input they are made from is checked instead.
+  void check_network_input(const std::vector<float>& src, int B) const {
+    const size_t per = src.size() / static_cast<size_t>(B), dim = static_cast<size_t>(setup_.model->config.src_dim);
+    for (size_t i = 0; i < src.size(); ++i)
+      MISO_CHECK(std::isfinite(src[i]), "CUDA planner: problem ", i / per, ": network input [", (i % per) / dim, "][", i % dim,
+                 "] is not finite (", src[i], "): a problem or warm-start value is NaN or Inf");
+  }
+
   // Grows every buffer to B problems; graphs hold the old pointers, so they go.
   void reserve(int B) {
     if (B <= capacity_) return;
@@ -145,6 +156,7 @@ class DeviceStep {
     } catch (...) {
       cudaStreamEndCapture(s, &g);  // leave the stream usable; the error is the launcher's
       if (g) cudaGraphDestroy(g);
+      (void)cudaGetLastError();  // the invalidated capture's error, which the next launch check would report
       throw;
     }
     MISO_CUDA_CHECK(cudaStreamEndCapture(s, &g));

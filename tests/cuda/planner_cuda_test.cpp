@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 #include <sys/stat.h>
 
@@ -16,6 +17,7 @@
 #include "gpu_test.hpp"
 #include "cuda/planner/device_step.h"
 #include "cuda/solvers/solve.h"
+#include "miso/error.hpp"
 #include "miso/evaluate.hpp"
 #include "miso/nn/model.hpp"
 #include "miso/nn/predictor.hpp"
@@ -171,6 +173,31 @@ TEST(PlannerCudaGraphs, PredictOnDeviceMatchesTheHost) {
       const auto dev = cuda::predict_on_device(*m, b.pb.x0.data(), b.pb.reference.data(), b.ws_u.data(), b.ws_x.data(), 9);
       ASSERT_EQ(dev.size(), host.size());
       for (size_t i = 0; i < host.size(); ++i) EXPECT_LE(rel(dev[i], host[i]), 1e-3) << task << " value " << i;
+    }
+  }
+}
+
+// A warm start that is not finite: the device step refuses it as the host path does (there miso::solve
+// refuses the candidates made from it), with an error that says "not finite", before anything runs.
+TEST(PlannerCudaGraphs, NonFiniteWarmStartsAreRefusedAsOnTheHost) {
+  MISO_REQUIRE_GPU();
+  register_gpu();
+  for (const std::string init : {"miso-wta", "miso-wta-star"}) {
+    for (const int poisoned : {0, 1}) {  // 0: a control of the warm start, 1: a state of its rollout
+      SCOPED_TRACE(init + (poisoned ? ", a warm-start state" : ", a warm-start control"));
+      Batch b = sampled("driving", 2, 5);
+      (poisoned ? b.ws_x[7] : b.ws_u[5]) = std::numeric_limits<float>::infinity();
+      auto error_of = [&](Backend backend) -> std::string {
+        try {
+          Planner(options("driving", init, 4, Mode::Multiple, backend, 1)).plan(b.pb, b.ws_u.data(), b.ws_x.data());
+        } catch (const Error& e) {
+          return e.what();
+        }
+        return "";
+      };
+      const std::string host = error_of(Backend::Cpu), device = error_of(Backend::Cuda);
+      EXPECT_EQ(host.empty(), device.empty()) << "host: " << host << "\ndevice: " << device;
+      if (!device.empty()) EXPECT_NE(device.find("not finite"), std::string::npos) << device;
     }
   }
 }

@@ -81,7 +81,9 @@ class Planner {
    * @brief One MISO step for B problems. ws_controls (B, H, NU) and ws_states (B, H+1, NX) are the
    * warm starts (the initializer's input, and candidate 0 where it adds the warm start).
    * Returns the solve result over the candidates_per_problem() candidates of each problem; the
-   * guarantees of miso::solve hold (no NaN leaves, a diverging candidate is dropped). Thread-safe:
+   * guarantees of miso::solve hold (no NaN leaves, a diverging candidate is dropped). Inputs that are not finite
+   * are refused (miso::Error) on both backends: problems and a warm start that is candidate 0 by name, and on the
+   * device a network input by its position (the host path meets it as non-finite candidates). Thread-safe:
    * the closed loop calls it from one thread per episode.
    */
   SolveResult<float> plan(const ProblemBatch<float>& problems, const float* ws_controls, const float* ws_states) const;
@@ -104,6 +106,8 @@ class Planner {
  private:
   //! Task, batch (miso::validate) and warm-start pointers: what plan() and candidates() need before proposing.
   void check_inputs(const ProblemBatch<float>& problems, const float* ws_controls, const float* ws_states) const;
+  //! The warm start's controls (B, H, NU) finite, where it is candidate 0: what miso::solve checks of every candidate.
+  void check_warm_start_controls(int B, const float* ws_controls) const;
 
   PlannerOptions o_;
   TaskShape shape_;

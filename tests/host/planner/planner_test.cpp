@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+#include <memory>
 #include <sys/stat.h>
 
 #include "common/planner_fixtures.hpp"
@@ -138,6 +140,48 @@ TEST(Planner, BadOptionsAreNamedBeforeAnySolve) {
   Batch bad = c;
   bad.pb.x0[1] = std::nanf("");
   EXPECT_NE(error_of([&] { ws.plan(bad.pb, bad.ws_u.data(), bad.ws_x.data()); }).find("not finite"), std::string::npos);
+}
+
+// A backend's whole-step hook (set_cuda_plan_step) gets the host path's input checks: a MISO* warm start that
+// is not finite, which the step would copy in as candidate 0 unchecked, is refused before the hook runs, in
+// miso::solve's words. The CPU planner stands in for the device step (and the CPU solve for the GPU's), so
+// this runs without a GPU; both are unregistered again at the end, whatever happens.
+TEST(Planner, DeviceStepHookGetsTheHostChecks) {
+  ASSERT_FALSE(has_cuda_plan_step());
+  const TaskEntry& cartpole = find_task("cartpole");
+  struct Unregister {
+    TaskSolveFn<float> f;
+    TaskSolveFn<double> d;
+    ~Unregister() {
+      set_cuda_plan_step(nullptr);
+      set_cuda_solve("cartpole", f, d);
+    }
+  } unregister{cartpole.cuda_solve<float>(), cartpole.cuda_solve<double>()};
+  set_cuda_solve("cartpole", cartpole.solve<float>(), cartpole.solve<double>());
+  int calls = 0;
+  bool warm_start_slot = false;
+  set_cuda_plan_step([&](const DevicePlanSetup& s) -> DevicePlanStep {
+    warm_start_slot = s.warm_start_slot;
+    PlannerOptions host = star_options("cartpole", 4, s.mode);
+    auto stand_in = std::make_shared<const Planner>(host);
+    return [&calls, stand_in](const ProblemBatch<float>& pb, const float* u, const float* x) {
+      ++calls;
+      return stand_in->plan(pb, u, x);
+    };
+  });
+  PlannerOptions o = star_options("cartpole", 4, Mode::Multiple);
+  o.backend = Backend::Cuda;
+  const Planner planner(o);
+  ASSERT_TRUE(planner.step_on_device());
+  EXPECT_TRUE(warm_start_slot);
+  Batch b = sampled("cartpole", 3, 11);
+  const auto r = planner.plan(b.pb, b.ws_u.data(), b.ws_x.data());
+  EXPECT_EQ(calls, 1);
+  EXPECT_EQ(r.selected, Planner(star_options("cartpole", 4, Mode::Multiple)).plan(b.pb, b.ws_u.data(), b.ws_x.data()).selected);
+  b.ws_u[5] = std::numeric_limits<float>::infinity();  // problem 0, control[5][0]
+  const std::string e = error_of([&] { planner.plan(b.pb, b.ws_u.data(), b.ws_x.data()); });
+  EXPECT_NE(e.find("problem 0, candidate 0: control[5][0] is not finite"), std::string::npos) << e;
+  EXPECT_EQ(calls, 1);  // refused before the hook ran
 }
 
 }  // namespace

@@ -6,7 +6,8 @@
 // global memory). Elites are the samples of rank < n_elite, rank_k = #{k' : J_k' < J_k, or J_k' = J_k
 // and k' < k}, the reference's stable sort. Two versions: one thread per candidate, and one warp per
 // candidate (lane l takes samples l, l+32, ...; the elite sums and the best sample are warp
-// reductions). nvcc only.
+// reductions: each lane's partial sum, then a butterfly, so the elite mean and variance round differently from
+// the reference's sums in sample order, ~1e-16 relative; the thread version sums in the reference's order). nvcc only.
 #pragma once
 
 #include "cuda/solvers/device_common.cuh"

@@ -18,8 +18,9 @@ inline constexpr int kMppiBlockMinSamples = 256;
 //! flight without the block's barriers. Not yet measured on a GPU (BM_cuda_mppi_generic_cartpole,
 //! python_free_tools/examples/mppi_generic_cartpole/, is the benchmark to move it by).
 inline constexpr long long kMppiBlockMaxCandidates = 1024;
-//! The most dynamic shared memory the block version asks for (the default limit without opt-in).
-inline constexpr size_t kMppiBlockMaxSmem = 48 * 1024;
+//! The most dynamic shared memory the block version asks for: the default limit without opt-in (48 KiB,
+//! static and dynamic together) less the kernel's static `stop` flag, rounded up to 16 bytes.
+inline constexpr size_t kMppiBlockMaxSmem = 48 * 1024 - 16;
 
 //! Dynamic shared memory of one block: the reduction slots (kMppiBlockWarps doubles), each warp's
 //! partial of the weighted noise sum (kMppiBlockWarps x H x NU doubles), then the iterate u (H x NU)

@@ -148,6 +148,8 @@ class DeviceStep {
   cudaGraphExec_t graph_for(int B) {
     const auto it = graphs_.find(B);
     if (it != graphs_.end()) return it->second;
+    // A caller that plans many batch sizes would otherwise keep a graph for each: start over past a bound.
+    if (graphs_.size() >= kMaxGraphs) drop_graphs();
     cudaStream_t s = stream_.get();
     cudaGraph_t g = nullptr;
     MISO_CUDA_CHECK(cudaStreamBeginCapture(s, cudaStreamCaptureModeThreadLocal));
@@ -189,6 +191,7 @@ class DeviceStep {
   DeviceBuffer<int> iters_, selected_;
   DeviceBuffer<std::uint8_t> div_;
   DeviceBuffer<double> mppi_;
+  static constexpr size_t kMaxGraphs = 64;  //!< instantiated graphs kept (one per batch size)
   std::map<int, cudaGraphExec_t> graphs_;
 };
 

@@ -83,7 +83,7 @@ BENCHMARK(BM_cpu_mppi_samples_reacher)->Arg(256)->Arg(2048)->Arg(16384)->ArgName
 // items/s: candidate-iterations per second (1e6 / items/s = µs per candidate-iteration).
 void BM_cpu_ilqr_driving_lanes(benchmark::State& st) {
   using Task = miso::DrivingTask;
-  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H, K = 32, W = miso::host::kIlqrLanes;
+  constexpr int NX = Task::NX, NU = Task::NU, H = Task::H, K = 32, W = miso::host::kLanes;
   const int path = static_cast<int>(st.range(0)), iters = static_cast<int>(st.range(1));
   if (path == 2 && miso::host::best_lane_kernels() != miso::host::LaneKernels::Avx2) {
     st.SkipWithError("this CPU has no AVX2");

@@ -40,7 +40,7 @@ void validate(const ProblemBatch<S>& pb) {
 }
 
 template <class S>
-static void validate_candidates(const ProblemBatch<S>& pb, const TaskShape& sh, const S* candidates, int K) {
+static void check_candidates(const ProblemBatch<S>& pb, const TaskShape& sh, const S* candidates, int K) {
   MISO_CHECK(K >= 1, "K must be >= 1 (got ", K, ")");
   MISO_CHECK(candidates != nullptr, "candidates pointer is null");
   const size_t per = static_cast<size_t>(sh.horizon) * sh.nu, n = static_cast<size_t>(pb.B) * K * per;
@@ -50,11 +50,16 @@ static void validate_candidates(const ProblemBatch<S>& pb, const TaskShape& sh, 
 }
 
 template <class S>
+void validate_candidates(const ProblemBatch<S>& pb, const S* candidates, int K) {
+  check_candidates(pb, task_shape(pb.task), candidates, K);
+}
+
+template <class S>
 SolveResult<S> solve(const ProblemBatch<S>& pb, const S* candidates, int K, const SolverOptions& options, Mode mode,
                      const Selection<S>& selection, Backend backend) {
   const TaskEntry& task = find_task(pb.task);
   validate_batch(pb, task.shape);
-  validate_candidates(pb, task.shape, candidates, K);
+  check_candidates(pb, task.shape, candidates, K);
   validate(options, task.shape.nx, task.shape.nu);
   MISO_CHECK(selection.kind != Selection<S>::Kind::Custom || static_cast<bool>(selection.score),
              "custom selection needs a score function");
@@ -71,12 +76,13 @@ template <class S>
 void evaluate_candidates(const ProblemBatch<S>& pb, const S* candidates, int K, S* states, S* costs) {
   const TaskEntry& task = find_task(pb.task);
   validate_batch(pb, task.shape);
-  validate_candidates(pb, task.shape, candidates, K);
+  check_candidates(pb, task.shape, candidates, K);
   task.template rollout<S>()(pb, candidates, K, states, costs);
 }
 
 #define MISO_INSTANTIATE_SOLVE(S)                                                                              \
   template void validate<S>(const ProblemBatch<S>&);                                                          \
+  template void validate_candidates<S>(const ProblemBatch<S>&, const S*, int);                                \
   template SolveResult<S> solve<S>(const ProblemBatch<S>&, const S*, int, const SolverOptions&, Mode,         \
                                    const Selection<S>&, Backend);                                             \
   template void evaluate_candidates<S>(const ProblemBatch<S>&, const S*, int, S*, S*);

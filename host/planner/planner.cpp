@@ -96,13 +96,6 @@ void Planner::check_inputs(const ProblemBatch<float>& pb, const float* ws_u, con
   MISO_CHECK(ws_u != nullptr && ws_x != nullptr, "planner: the warm start (controls and states) is required");
 }
 
-void Planner::check_warm_start_controls(int B, const float* ws_u) const {
-  const size_t per = static_cast<size_t>(shape_.horizon) * shape_.nu;
-  for (size_t i = 0; i < static_cast<size_t>(B) * per; ++i)
-    MISO_CHECK(std::isfinite(ws_u[i]), "problem ", i / per, ", candidate 0: control[", (i % per) / shape_.nu, "][",
-               i % shape_.nu, "] is not finite (", ws_u[i], ")");
-}
-
 std::vector<float> Planner::candidates(const ProblemBatch<float>& pb, const float* ws_u, const float* ws_x) const {
   check_inputs(pb, ws_u, ws_x);
   const int H = shape_.horizon, NU = shape_.nu;
@@ -131,8 +124,8 @@ SolveResult<float> Planner::plan(const ProblemBatch<float>& pb, const float* ws_
   if (device_) {
     check_inputs(pb, ws_u, ws_x);
     // The device step copies the warm start in as candidate 0 without miso::solve's host-side check of the
-    // candidates: the same check, with the same words, here (its network input is checked by the step).
-    if (entry_->with_warm_start) check_warm_start_controls(pb.B, ws_u);
+    // candidates: that check here, on the warm start as the one candidate it is (the network input is the step's).
+    if (entry_->with_warm_start) validate_candidates<float>(pb, ws_u, 1);
     return device_(pb, ws_u, ws_x);
   }
   const std::vector<float> c = candidates(pb, ws_u, ws_x);

@@ -106,8 +106,6 @@ class Planner {
  private:
   //! Task, batch (miso::validate) and warm-start pointers: what plan() and candidates() need before proposing.
   void check_inputs(const ProblemBatch<float>& problems, const float* ws_controls, const float* ws_states) const;
-  //! The warm start's controls (B, H, NU) finite, where it is candidate 0: what miso::solve checks of every candidate.
-  void check_warm_start_controls(int B, const float* ws_controls) const;
 
   PlannerOptions o_;
   TaskShape shape_;

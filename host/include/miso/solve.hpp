@@ -110,4 +110,9 @@ void evaluate_candidates(const ProblemBatch<S>& problems, const S* candidates /*
 template <class S>
 void validate(const ProblemBatch<S>& problems);
 
+//! Throws miso::Error naming the first control that is not finite ("problem b, candidate k: control[t][j]"),
+//! or K < 1: solve's check of its candidates (B, K, H, NU) for the batch's task.
+template <class S>
+void validate_candidates(const ProblemBatch<S>& problems, const S* candidates, int K);
+
 }  // namespace miso

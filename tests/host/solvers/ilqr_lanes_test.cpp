@@ -26,7 +26,7 @@
 namespace miso {
 namespace {
 
-constexpr int NX = DrivingTask::NX, NU = DrivingTask::NU, H = DrivingTask::H, W = host::kIlqrLanes;
+constexpr int NX = DrivingTask::NX, NU = DrivingTask::NU, H = DrivingTask::H, W = host::kLanes;
 using L = km::Lanes<W>;
 
 //! Equal bits, or both NaN (a NaN's payload is not part of the contract).

@@ -21,9 +21,6 @@
 
 namespace miso::host {
 
-//! Candidates per iLQR lane group.
-constexpr int kIlqrLanes = kLanes;
-
 //! The fewest candidates for which a lane group beats solving them one at a time: a group costs the
 //! same whatever its lanes hold (per iteration, on the 2-core VM: 8 x 5.4 µs with AVX2, 8 x 8.5 µs
 //! baseline, against 16.2 µs per candidate alone; bench/results/2026-12-18_cpu_ilqr_lanes.md).

@@ -155,14 +155,14 @@ SolveResult<S> solve_task(const typename Task::Params& p, const ProblemBatch<S>&
     keep(i, u, x, J, iters);
   };
   // Refines the candidates at[0..m): one at a time, or, for iLQR on a task that runs on lanes,
-  // kIlqrLanes at a time (miso/solvers/ilqr_lanes.hpp: the same bits, several times faster).
+  // kLanes at a time (miso/solvers/ilqr_lanes.hpp: the same bits, several times faster).
   auto refine_all = [&](const std::vector<size_t>& at) {
     const int64_t m = static_cast<int64_t>(at.size());
 #if defined(MISO_HAS_LANES)
     if constexpr (std::is_same_v<S, float> && runs_on_lanes<Task>::value) {
       if (o.optimizer == Optimizer::Ilqr) {
-        // Full groups of kIlqrLanes; a remainder too small to pay for a group runs one at a time.
-        constexpr int W = kIlqrLanes;
+        // Full groups of kLanes; a remainder too small to pay for a group runs one at a time.
+        constexpr int W = kLanes;
         const int64_t rest = m % W, groups = m / W + (rest >= min_lanes_per_group() ? 1 : 0);
         const int64_t alone = m - std::min<int64_t>(m, groups * W);
         parallel_for(groups + alone, [&](int64_t g) {
